@@ -1,2 +1,87 @@
-def main():
-    print("hi")
+"""The ``vbigen`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ..modelgen.errors import InputError
+
+
+def _generate(args) -> int:
+    from ..modelgen.description import builtin_names, load_description
+    from ..modelgen.ir import to_ir
+    from ..modelgen.mechanics import derive
+    from ..modelgen.render import write_module
+
+    sources = builtin_names() if args.builtins else [args.description]
+    if not sources or sources == [None]:
+        raise InputError("DESCRIPTION", None, "a description file, or --builtins")
+    directory = Path(args.output) if args.output else (
+        Path(__file__).resolve().parent.parent / "generated" if args.builtins else Path("."))
+    for source in sources:
+        ir = to_ir(derive(load_description(source)))
+        path = write_module(ir, directory)
+        print(f"{path}  ({ir.name}, {len(ir.dofs)} DOF, structure {ir.structure_hash})")
+    return 0
+
+
+def _describe(args) -> int:
+    from .vehicles import load_vehicle
+
+    vehicle = load_vehicle(args.model)
+    report = {
+        "dofs": list(vehicle.dofs),
+        "natural_frequencies_hz": vehicle.natural_frequencies_hz.tolist(),
+        "static_axle_loads_n": vehicle.static_axle_loads_n.tolist(),
+        "total_weight_n": vehicle.total_weight_n,
+        "axle_offsets_m": vehicle.axle_offsets_m.tolist(),
+    }
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(f"{vehicle.name}: {vehicle.description.summary}")
+    print(f"degrees of freedom ({len(vehicle.dofs)}): {', '.join(vehicle.dofs) or 'none'}")
+    print(f"total weight: {vehicle.total_weight_n / 1e3:.2f} kN")
+    print(f"{'axle':<10} {'offset (m)':>10} {'static load (kN)':>17}")
+    for name, x, p in zip(vehicle.axles, report["axle_offsets_m"],
+                          report["static_axle_loads_n"], strict=True):
+        print(f"{name:<10} {x:>10.3f} {p / 1e3:>17.3f}")
+    if vehicle.dofs:
+        print("natural frequencies on a rigid road (Hz): "
+              + ", ".join(f"{f:.3f}" for f in report["natural_frequencies_hz"]))
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog="vbigen", description="Vehicle-bridge interaction: "
+                                  "trucks crossing finite-difference beams (SI units).")
+    commands = top.add_subparsers(dest="command", required=True)
+
+    generate = commands.add_parser("generate", help="write the NumPy module of a vehicle")
+    generate.add_argument("description", nargs="?", help="vehicle description (.toml)")
+    generate.add_argument("-o", "--output", help="directory to write into (default: .)")
+    generate.add_argument("--builtins", action="store_true",
+                          help="regenerate the committed modules of the built-in models")
+    generate.set_defaults(run=_generate)
+
+    describe = commands.add_parser("describe", help="print a vehicle model")
+    describe.add_argument("model", help="built-in model name or description file")
+    describe.add_argument("--json", action="store_true", help="print one JSON object")
+    describe.set_defaults(run=_describe)
+    return top
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except InputError as error:
+        print(f"vbigen: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

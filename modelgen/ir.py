@@ -1,0 +1,114 @@
+"""The intermediate form between derivation and rendering.
+
+A :class:`ModelIR` is plain data — DOF and axle order, parameter names, every matrix as SymPy
+source text — so it serialises to JSON, renders without redoing the derivation, and carries a
+content hash of the *structure* (everything but the parameter values). A generated module is
+rebuilt only when that hash changes: a new mass is not a new model.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+
+import sympy
+
+from .mechanics import GRAVITY, MechanicalModel
+
+FORMAT_VERSION = 1
+
+#: The symbolic fields of a MechanicalModel that the runtime needs, in rendering order, with
+#: what each one is.
+MATRICES = {
+    "mass_matrix": "M of eq 7 (kg, kg·m, kg·m²): T = ½ u̇ᵀ M u̇",
+    "damping_matrix": "C of eq 7 on a rigid road, tyre dashpots included (N·s/m)",
+    "stiffness_matrix": "K of eq 7 on a rigid road, tyre springs included (N/m)",
+    "suspension_damping": "C_s: the dashpots inside the vehicle, tyres excluded (N·s/m)",
+    "suspension_stiffness": "K_s: the springs inside the vehicle, tyres excluded (N/m)",
+    "wheel_map": "W: wheel (tyre foot) displacement of each axle = W u (rows of rigid axles 0)",
+    "tyre_stiffness": "Kt: tyre spring rate of each axle (N/m; 0 for rigid contact)",
+    "tyre_damping": "Ct: tyre damping rate of each axle (N·s/m; 0 for rigid contact)",
+    "gravity_force": "f_g = −∂V_g/∂u: generalised gravity loads (N, N·m)",
+    "rigid_mass": "mass whose inertia a rigid-contact axle adds to the deck (kg)",
+    "rigid_weight": "weight carried by each rigid-contact axle (N)",
+    "axle_positions": "axle positions behind the reference body's centre of gravity (m)",
+}
+#: Those of them that are vectors (one column), rendered with a single index.
+VECTORS = frozenset({"tyre_stiffness", "tyre_damping", "gravity_force", "rigid_mass",
+                     "rigid_weight", "axle_positions"})
+
+
+@dataclass(frozen=True)
+class ModelIR:
+    """A derived vehicle model as serialisable data."""
+
+    name: str
+    summary: str
+    source: str
+    dofs: tuple[str, ...]
+    axles: tuple[str, ...]
+    axle_kinds: tuple[str, ...]
+    axle_inertia: tuple[str, ...]
+    parameters: tuple[str, ...]
+    matrices: dict[str, list[list[str]]]
+    total_mass: str
+    defaults: dict[str, float] = field(default_factory=dict)
+
+    def structure(self) -> dict:
+        """Everything that decides the generated code: not the source, summary or values."""
+        data = asdict(self)
+        for key in ("source", "summary", "defaults"):
+            del data[key]
+        return data
+
+    @property
+    def structure_hash(self) -> str:
+        text = json.dumps(self.structure(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(f"{FORMAT_VERSION}:{text}".encode()).hexdigest()[:16]
+
+    def to_json(self) -> str:
+        return json.dumps({"format": FORMAT_VERSION, **asdict(self),
+                           "structure_hash": self.structure_hash}, indent=1, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> ModelIR:
+        data = json.loads(text)
+        if data.pop("format") != FORMAT_VERSION:
+            raise ValueError("intermediate form of another format version")
+        stored = data.pop("structure_hash")
+        for key in ("dofs", "axles", "axle_kinds", "axle_inertia", "parameters"):
+            data[key] = tuple(data[key])
+        ir = cls(**data)
+        if ir.structure_hash != stored:
+            raise ValueError(f"intermediate form altered: hash {stored} != {ir.structure_hash}")
+        return ir
+
+    def symbols(self) -> dict[str, sympy.Symbol]:
+        """The parameter symbols by name (gravity is positive, the rest real)."""
+        return {n: GRAVITY if n == "g" else sympy.Symbol(n, real=True) for n in self.parameters}
+
+    def matrix(self, key: str) -> sympy.Matrix:
+        """One matrix back as SymPy, in the parameter symbols."""
+        rows = self.matrices[key]
+        n_cols = len(rows[0]) if rows else 0
+        local = self.symbols()
+        return sympy.Matrix(len(rows), n_cols,
+                            [sympy.sympify(e, locals=local) for row in rows for e in row])
+
+
+def to_ir(model: MechanicalModel) -> ModelIR:
+    """Freeze a derived model into its intermediate form."""
+    d = model.description
+
+    def text(matrix: sympy.Matrix) -> list[list[str]]:
+        return [[str(e) for e in matrix.row(i)]
+                for i in range(matrix.rows)]
+
+    return ModelIR(
+        name=d.name, summary=d.summary, source=d.source, dofs=model.dofs,
+        axles=tuple(a.name for a in d.axles), axle_kinds=tuple(a.kind for a in d.axles),
+        axle_inertia=tuple(a.inertia for a in d.axles), parameters=model.parameters,
+        matrices={key: text(getattr(model, key)) for key in MATRICES},
+        total_mass=str(model.total_mass), defaults=dict(d.parameters),
+    )

@@ -1,0 +1,92 @@
+"""Rendering: the Jinja2 environment and the printer that turns SymPy into NumPy source."""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from importlib.resources import files
+from pathlib import Path
+
+import jinja2
+import sympy
+from sympy.printing.numpy import NumPyPrinter
+
+from .ir import MATRICES, VECTORS, ModelIR
+
+TEMPLATES = files("vbigen.templates")
+
+
+def generator_version() -> str:
+    """Content hash of the emission path (templates and this printer), never a timestamp."""
+    digest = hashlib.sha256()
+    for path in sorted(TEMPLATES.iterdir(), key=lambda p: p.name):
+        if path.name.endswith(".j2"):
+            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    digest.update(Path(__file__).read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def environment() -> jinja2.Environment:
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)),
+                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
+                              trim_blocks=True, lstrip_blocks=True)
+
+
+def module_name(model_name: str) -> str:
+    """The Python module name of a model: ``paper-truck`` → ``paper_truck``."""
+    return re.sub(r"[^0-9a-zA-Z_]", "_", model_name)
+
+
+def numpy_source(expr: sympy.Expr) -> str:
+    """One expression as NumPy source in the parameter names."""
+    return NumPyPrinter({"fully_qualified_modules": True}).doprint(expr)
+
+
+def tuple_source(names: tuple[str, ...], indent: int = 4, width: int = 96) -> str:
+    """A tuple of strings as source, wrapped to ``width`` columns."""
+    lines, line = [], ""
+    for item in (f'"{n}",' for n in names):
+        if line and len(line) + len(item) + 1 > width - indent:
+            lines.append(line)
+            line = item
+        else:
+            line = f"{line} {item}" if line else item
+    if line:
+        lines.append(line)
+    pad = " " * indent
+    return "(\n" + "".join(f"{pad}{x}\n" for x in lines) + ")" if lines else "()"
+
+
+def write_module(ir: ModelIR, directory: Path) -> Path:
+    """Render the module of ``ir`` into ``directory`` and return its path."""
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / f"{module_name(ir.name)}.py"
+    path.write_text(render_vehicle(ir))
+    return path
+
+
+def _entries(ir: ModelIR, key: str) -> list[tuple[int, int, str]]:
+    """The non-zero entries of a matrix as (row, column, NumPy source)."""
+    matrix = ir.matrix(key)
+    return [(i, j, numpy_source(matrix[i, j])) for i in range(matrix.rows)
+            for j in range(matrix.cols) if matrix[i, j] != 0]
+
+
+def render_vehicle(ir: ModelIR) -> str:
+    """The NumPy module of one vehicle model (vectorised over a leading batch axis)."""
+    matrices = []
+    for key in MATRICES:
+        entries = _entries(ir, key)
+        used = sorted({str(s) for s in ir.matrix(key).free_symbols})
+        rows = len(ir.matrices[key])
+        cols = len(ir.matrices[key][0]) if rows else 0
+        matrices.append(dict(name=key, doc=MATRICES[key], entries=entries, rows=rows, cols=cols,
+                             column=key in VECTORS,
+                             used=[(n, ir.parameters.index(n)) for n in used]))
+    total = sympy.sympify(ir.total_mass, locals=ir.symbols())
+    return environment().get_template("vehicle.py.j2").render(
+        ir=ir, matrices=matrices, generator=generator_version(), tuple_source=tuple_source,
+        total_mass=numpy_source(total),
+        total_used=[(str(s), ir.parameters.index(str(s))) for s in
+                    sorted(total.free_symbols, key=str)],
+    )

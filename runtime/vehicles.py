@@ -1,0 +1,206 @@
+"""Vehicle models at run time: a generated NumPy module plus one set of parameter values.
+
+Built-in models use the modules committed in ``vbigen.generated``; a description file is
+derived, rendered and cached by its structure hash (``$VBIGEN_CACHE``, default
+``~/.cache/vbigen``), so a file is regenerated only when its structure changes.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import sys
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import scipy.linalg
+
+from ..modelgen.description import VehicleDescription, builtin_names, load_description
+from ..modelgen.errors import InputError, require_number
+from ..modelgen.mechanics import STANDARD_GRAVITY_M_S2
+
+
+def cache_directory() -> Path:
+    return Path(os.environ.get("VBIGEN_CACHE", Path.home() / ".cache" / "vbigen"))
+
+
+def generated_module(description: VehicleDescription) -> ModuleType:
+    """The generated module of a description: committed for built-ins, else cached."""
+    from ..modelgen.render import module_name
+
+    if description.source == f"builtin:{description.name}":
+        return importlib.import_module(f"vbigen.generated.{module_name(description.name)}")
+    from ..modelgen.ir import to_ir
+    from ..modelgen.mechanics import derive
+    from ..modelgen.render import render_vehicle
+
+    ir = to_ir(derive(description))
+    stem = f"{module_name(ir.name)}_{ir.structure_hash}"
+    path = cache_directory() / f"{stem}.py"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_suffix(f".{os.getpid()}.tmp")
+        partial.write_text(render_vehicle(ir))
+        partial.replace(path)
+    return import_module_file(path, f"vbigen_cache.{stem}")
+
+
+def import_module_file(path: Path, name: str) -> ModuleType:
+    """Import one generated module from a file path."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    sys.modules[name] = module
+    return module
+
+
+@dataclass(frozen=True)
+class VehicleModel:
+    """A vehicle ready to run: matrices of eq 7 and static axle loads, in SI units."""
+
+    description: VehicleDescription
+    module: ModuleType
+    parameter_values: tuple[float, ...]
+
+    def __post_init__(self):
+        if tuple(self.module.PARAMETERS) != (*self.description.parameters, "g"):
+            raise InputError(f"model {self.description.name}", self.module.__name__,
+                             "a generated module that matches its description (regenerate it "
+                             "with `vbigen generate`)")
+        name = self.description.name
+        if self.dofs:
+            for label, matrix in (("mass", self.mass_matrix), ("stiffness",
+                                                                self.stiffness_matrix)):
+                lowest = np.linalg.eigvalsh(matrix)[0]
+                if lowest <= 1e-9 * abs(matrix).max():
+                    raise InputError(f"{name}.params", self.parameters,
+                                     f"values that keep the {label} matrix positive definite "
+                                     f"(lowest eigenvalue {lowest:g})")
+        loads = self.static_axle_loads_n
+        if np.any(loads <= 0):
+            axle = self.axles[int(np.argmin(loads))]
+            raise InputError(f"{name}.params", self.parameters,
+                             f"values that leave every axle a positive static load (axle "
+                             f"{axle}: {loads.min():g} N)")
+
+    @property
+    def name(self) -> str:
+        return self.description.name
+
+    @property
+    def parameters(self) -> dict[str, float]:
+        return dict(zip(self.module.PARAMETERS, self.parameter_values, strict=True))
+
+    @property
+    def dofs(self) -> tuple[str, ...]:
+        return tuple(self.module.DOFS)
+
+    @property
+    def axles(self) -> tuple[str, ...]:
+        return tuple(self.module.AXLES)
+
+    def _evaluate(self, function: str) -> np.ndarray:
+        return getattr(self.module, function)(np.array(self.parameter_values))
+
+    @cached_property
+    def mass_matrix(self) -> np.ndarray:
+        return self._evaluate("mass_matrix")
+
+    @cached_property
+    def damping_matrix(self) -> np.ndarray:
+        return self._evaluate("damping_matrix")
+
+    @cached_property
+    def stiffness_matrix(self) -> np.ndarray:
+        return self._evaluate("stiffness_matrix")
+
+    @cached_property
+    def suspension_damping(self) -> np.ndarray:
+        return self._evaluate("suspension_damping")
+
+    @cached_property
+    def suspension_stiffness(self) -> np.ndarray:
+        return self._evaluate("suspension_stiffness")
+
+    @cached_property
+    def wheel_map(self) -> np.ndarray:
+        return self._evaluate("wheel_map")
+
+    @cached_property
+    def tyre_stiffness(self) -> np.ndarray:
+        return self._evaluate("tyre_stiffness")
+
+    @cached_property
+    def tyre_damping(self) -> np.ndarray:
+        return self._evaluate("tyre_damping")
+
+    @cached_property
+    def rigid_mass(self) -> np.ndarray:
+        return self._evaluate("rigid_mass")
+
+    @property
+    def rigid_contact(self) -> np.ndarray:
+        """True for axles that follow the deck (moving force or moving mass)."""
+        return np.array([kind == "rigid" for kind in self.module.AXLE_KINDS])
+
+    @property
+    def convective(self) -> np.ndarray:
+        """True for rigid axles with the full convective acceleration (eq 5)."""
+        return np.array([kind == "convective" for kind in self.module.AXLE_INERTIA])
+
+    @cached_property
+    def static_axle_loads_n(self) -> np.ndarray:
+        return self._evaluate("static_axle_loads")
+
+    @property
+    def total_weight_n(self) -> float:
+        return float(self._evaluate("total_mass")) * self.parameters["g"]
+
+    @cached_property
+    def axle_offsets_m(self) -> np.ndarray:
+        """Distance of each axle behind the front axle (m)."""
+        x = self._evaluate("axle_positions")
+        return x - x[0]
+
+    @property
+    def length_m(self) -> float:
+        """Front axle to rear axle (m)."""
+        return float(self.axle_offsets_m[-1])
+
+    @cached_property
+    def natural_frequencies_hz(self) -> np.ndarray:
+        """Undamped natural frequencies on a rigid road, ascending (Hz)."""
+        if not self.dofs:
+            return np.zeros(0)
+        eigenvalues = scipy.linalg.eigh(self.stiffness_matrix, self.mass_matrix,
+                                        eigvals_only=True)
+        return np.sqrt(eigenvalues) / (2 * np.pi)
+
+    def with_parameters(self, overrides: dict, field: str = "params") -> VehicleModel:
+        """The same model with some parameters changed by name (validated)."""
+        values = self.parameters
+        for key, value in overrides.items():
+            if key not in values:
+                raise InputError(f"{field}.{key}", value,
+                                 f"a parameter of {self.name}: {sorted(values)}")
+            values[key] = require_number(f"{field}.{key}", value,
+                                         low=0 if key == "g" else None, low_open=key == "g")
+        return VehicleModel(self.description, self.module, tuple(values.values()))
+
+
+def load_vehicle(model: str | Path, params: dict | None = None,
+                 field: str = "model") -> VehicleModel:
+    """A built-in model by name or a description file by path, with optional overrides."""
+    if str(model) not in builtin_names() and not str(model).endswith(".toml"):
+        raise InputError(field, str(model),
+                         f"a built-in model {builtin_names()} or a path to a .toml description")
+    description = load_description(model)
+    defaults = (*description.parameters.values(), STANDARD_GRAVITY_M_S2)
+    vehicle = VehicleModel(description, generated_module(description), defaults)
+    return vehicle.with_parameters(params, f"{field}.params") if params else vehicle

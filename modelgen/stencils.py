@@ -18,7 +18,7 @@ from numbers import Integral
 
 import sympy
 
-from vbigen.modelgen.errors import InputError
+from .errors import InputError
 
 THETA = sympy.Symbol("theta", real=True)
 """Phase per node of a sine mode, θ = jπ/N for mode j of a beam of N elements."""
@@ -45,10 +45,14 @@ def _require_stencil(derivative: object, points: object) -> None:
                          f"an integer derivative order in [1, {points - 1}] for {points} points")
 
 
-@lru_cache
 def central_weights(derivative: int, points: int) -> tuple[sympy.Rational, ...]:
     """Weights w_k (times Δx^derivative) of the central stencil, from the moment conditions."""
     _require_stencil(derivative, points)
+    return _solve_moments(int(derivative), int(points))
+
+
+@lru_cache
+def _solve_moments(derivative: int, points: int) -> tuple[sympy.Rational, ...]:
     ks = offsets(points)
     moments = sympy.Matrix([[sympy.Integer(k) ** m for k in ks] for m in range(points)])
     rhs = sympy.Matrix([math.factorial(derivative) if m == derivative else 0

@@ -21,8 +21,8 @@ import numpy as np
 import scipy.linalg
 import sympy
 
-from vbigen.modelgen.errors import InputError, require_keys, require_number
-from vbigen.modelgen.stencils import (
+from ..modelgen.errors import InputError, require_keys, require_number
+from ..modelgen.stencils import (
     BEAM_STENCILS,
     MOMENT_STENCILS,
     THETA,
@@ -36,6 +36,18 @@ DAMPING_MODELS = ("mass", "modal", "rayleigh", "none")
 """Eq 8–9's mass-proportional 2μξω_1 (the paper), ξ in every mode, Rayleigh, undamped."""
 
 
+def _sample(y, weights) -> np.ndarray:
+    """w_i y[..., i] + w_{i+1} y[..., i+1] for (i, w_i, w_{i+1}) from Beam.point_weights."""
+    index, w_left, w_right = weights
+    y = np.asarray(y, float)
+    return w_left * y[..., index] + w_right * y[..., index + 1]
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
 @lru_cache
 def _hinged_difference_matrix(derivative: int, points: int, n_elements: int) -> np.ndarray:
     """Δx^d times the central difference operator on the interior nodes, ghosts folded in."""
@@ -46,8 +58,7 @@ def _hinged_difference_matrix(derivative: int, points: int, n_elements: int) -> 
             sign, image = hinged_ghost(node + k, n_elements)
             if 0 < image < n_elements:
                 matrix[row, image - 1] += sign * float(w)
-    matrix.flags.writeable = False
-    return matrix
+    return _readonly(matrix)
 
 
 @lru_cache
@@ -60,11 +71,6 @@ def _symbol(derivative: int, points: int):
 def _require_points(field: str, value: object, stencils: dict, equations: str) -> None:
     if isinstance(value, bool) or not isinstance(value, Integral) or value not in stencils:
         raise InputError(field, value, f"one of {list(stencils)} points ({equations})")
-
-
-def _readonly(array: np.ndarray) -> np.ndarray:
-    array.flags.writeable = False
-    return array
 
 
 @dataclass(frozen=True)
@@ -200,6 +206,22 @@ class Beam:
 
     # -- point loads and the deflection under a wheel (DESIGN §3) -----------------------------
 
+    def _element(self, x_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Left node n (0..N-1) of the element holding each x, ξ = (x - x_n)/Δx, x on [0, L]."""
+        x = np.asarray(x_m, float)
+        on_span = (x >= 0) & (x <= self.span_m)
+        scaled = np.where(on_span, x, 0.0) / self.dx_m
+        node = np.clip(np.floor(scaled), 0, self.elements - 1).astype(int)
+        return node, scaled - node, on_span
+
+    def _on_unknowns(self, node, w_node, w_next) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Weights on nodes n, n+1 as weights on unknowns i, i+1, dropping the supports."""
+        first, last = node == 0, node == self.elements - 1
+        index = np.clip(node - 1, 0, self.elements - 3)
+        w_left = np.where(first, w_next, np.where(last, 0.0, w_node))
+        w_right = np.where(first, 0.0, np.where(last, w_node, w_next))
+        return index, w_left, w_right
+
     def point_weights(self, x_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Linear interpolation of interior unknowns at points: (i, w_i, w_{i+1}), vectorised.
 
@@ -208,19 +230,18 @@ class Beam:
         and i+1 are always unknowns; the weight of a support node (y = 0), and both weights of a
         point outside [0, L], are zero. The value at x is w_i y[i] + w_{i+1} y[i+1].
         """
-        x = np.asarray(x_m, float)
-        n_elements = self.elements
-        on_span = (x >= 0) & (x <= self.span_m)
-        scaled = np.where(on_span, x, 0.0) / self.dx_m
-        node = np.clip(np.floor(scaled), 0, n_elements - 1).astype(int)
-        xi = scaled - node
-        w_node = np.where(on_span, 1 - xi, 0.0)
-        w_next = np.where(on_span, xi, 0.0)
-        first, last = node == 0, node == n_elements - 1
-        index = np.clip(node - 1, 0, n_elements - 3)
-        w_left = np.where(first, w_next, np.where(last, 0.0, w_node))
-        w_right = np.where(first, 0.0, np.where(last, w_node, w_next))
-        return index, w_left, w_right
+        node, xi, on_span = self._element(x_m)
+        return self._on_unknowns(node, np.where(on_span, 1 - xi, 0.0), np.where(on_span, xi, 0.0))
+
+    def point_slope_weights(self, x_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """d/dx of point_weights, (i, w_i', w_{i+1}') in 1/m: the deck slope y' under a wheel.
+
+        The slope of the interpolated deck is (y_{n+1} - y_n)/Δx, with y = 0 at a support node,
+        as the convective rate v y' of the tyre force needs (DESIGN §5); zero off [0, L].
+        """
+        node, _, on_span = self._element(x_m)
+        rate = np.where(on_span, 1 / self.dx_m, 0.0)
+        return self._on_unknowns(node, -rate, rate)
 
     def load_vector(self, x_m, force_n) -> np.ndarray:
         """Nodal load intensities f (N/m, upward positive) of point forces F at x.
@@ -237,9 +258,11 @@ class Beam:
 
     def deflection_at(self, y, x_m) -> np.ndarray:
         """Deflection (m, upward positive) at points x from interior values y[..., N-1]."""
-        y = np.asarray(y, float)
-        index, w_left, w_right = self.point_weights(x_m)
-        return w_left * y[..., index] + w_right * y[..., index + 1]
+        return _sample(y, self.point_weights(x_m))
+
+    def slope_at(self, y, x_m) -> np.ndarray:
+        """Deck slope y' (m/m) at points x from interior values y[..., N-1]."""
+        return _sample(y, self.point_slope_weights(x_m))
 
     def static_deflection(self, x_m, force_n) -> np.ndarray:
         """Interior deflections y (m) solving K y = f for downward point forces (eq 1)."""

@@ -1,0 +1,183 @@
+"""The coupled vehicle–bridge system of one event: blocks, contact law, static counterpart.
+
+Beam (eq 12, nodal FD form) and vehicles (eqs 13–14) are written at t_{n+θ}:
+
+    μ ÿ + C_b ẏ + K_b y = −Σ_i F_i φ(x_i)/Δx
+    M ü + C_s u̇ + K_s u = Wᵀ (F − P0)
+
+with the tyre force of each axle (eqs 15, 34; DESIGN §5), upward-positive displacements,
+
+    Δ_i = r(x_i) + y_b(x_i) − (W u)_i,   Δ̇_i = v_i r'(x_i) + ẏ_b(x_i) + v_i y_b'(x_i) − (W u̇)_i
+    F_i = max(0, P0_i + kt_i Δ_i + ct_i Δ̇_i)      (no uplift; without the max when allowed)
+
+The deflection under a wheel uses the same interpolation weights φ as the load, so the coupling
+is symmetric. Rigid-contact axles without inertia (kt = ct = 0) are moving forces, F_i = P0_i.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import scipy.linalg
+
+from ..modelgen.errors import InputError
+from .bridge import Beam
+from .events import Event
+from .integrators import Scheme
+
+
+def block_diagonal(blocks: list[np.ndarray], rows: int | None = None) -> np.ndarray:
+    """Stack per-vehicle matrices into one block-diagonal matrix (empty blocks allowed)."""
+    shapes = [b.shape for b in blocks]
+    out = np.zeros((sum(s[0] for s in shapes), sum(s[1] for s in shapes)))
+    r = c = 0
+    for block, (n, m) in zip(blocks, shapes, strict=True):
+        out[r:r + n, c:c + m] = block
+        r, c = r + n, c + m
+    return out
+
+
+@dataclass(frozen=True)
+class CoupledSystem:
+    """Everything a solver needs for one event on one beam with one scheme and Δt."""
+
+    beam: Beam
+    event: Event
+    scheme: Scheme
+    dt_s: float
+    uplift: bool = True  # tyres may lift off: F ≥ 0 (the no-uplift rule); False: F linear
+
+    def __post_init__(self):
+        for i, c in enumerate(self.event.crossings, start=1):
+            if np.any(c.vehicle.rigid_mass > 0):
+                raise InputError(f"vehicles[{i}].model", c.vehicle.name,
+                                 "a vehicle without rigid-contact inertia: moving masses (eqs "
+                                 "4–5) are not supported by the coupled solvers yet")
+
+    # -- vehicles, stacked -------------------------------------------------------------------
+
+    @cached_property
+    def vehicle_mass(self) -> np.ndarray:
+        return block_diagonal([c.vehicle.mass_matrix for c in self.event.crossings])
+
+    @cached_property
+    def vehicle_damping(self) -> np.ndarray:
+        return block_diagonal([c.vehicle.suspension_damping for c in self.event.crossings])
+
+    @cached_property
+    def vehicle_stiffness(self) -> np.ndarray:
+        return block_diagonal([c.vehicle.suspension_stiffness for c in self.event.crossings])
+
+    @cached_property
+    def wheel_map(self) -> np.ndarray:
+        return block_diagonal([c.vehicle.wheel_map for c in self.event.crossings])
+
+    @cached_property
+    def tyre_stiffness(self) -> np.ndarray:
+        return np.concatenate([c.vehicle.tyre_stiffness for c in self.event.crossings])
+
+    @cached_property
+    def tyre_damping(self) -> np.ndarray:
+        return np.concatenate([c.vehicle.tyre_damping for c in self.event.crossings])
+
+    @cached_property
+    def static_loads(self) -> np.ndarray:
+        return np.concatenate([c.vehicle.static_axle_loads_n for c in self.event.crossings])
+
+    @property
+    def n_dofs(self) -> int:
+        return self.vehicle_mass.shape[0]
+
+    @property
+    def n_axles(self) -> int:
+        return self.static_loads.shape[0]
+
+    @cached_property
+    def highest_frequency_rad_s(self) -> float:
+        """ω_max of beam and vehicles, for the stability check of explicit schemes."""
+        vehicles = [2 * np.pi * c.vehicle.natural_frequencies_hz.max(initial=0.0)
+                    for c in self.event.crossings]
+        return max(float(self.beam.frequencies_rad_s.max()), *vehicles)
+
+    # -- effective matrices of one step: (M + γh C + βh² K), h = θΔt ------------------------
+
+    @property
+    def h_s(self) -> float:
+        return self.scheme.theta * self.dt_s
+
+    def _effective(self, mass, damping, stiffness) -> np.ndarray:
+        h, s = self.h_s, self.scheme
+        return mass + s.gamma * h * damping + s.beta * h * h * stiffness
+
+    @cached_property
+    def beam_damping(self) -> np.ndarray:
+        return self.beam.damping_matrix()
+
+    @cached_property
+    def beam_stiffness(self) -> np.ndarray:
+        return self.beam.stiffness_matrix()
+
+    @cached_property
+    def beam_factor(self):
+        mass = self.beam.mass_per_length_kg_m * np.eye(self.beam.elements - 1)
+        return scipy.linalg.cho_factor(self._effective(mass, self.beam_damping,
+                                                       self.beam_stiffness))
+
+    @cached_property
+    def vehicle_factor(self):
+        if not self.n_dofs:
+            return None
+        return scipy.linalg.cho_factor(self._effective(self.vehicle_mass, self.vehicle_damping,
+                                                       self.vehicle_stiffness))
+
+    # -- kinematics and contact law ----------------------------------------------------------
+
+    def axles_at(self, t_s: float):
+        """Positions x (m), speeds v (m/s), interpolation (i, wl, wr), road r and r' there."""
+        x = self.event.axle_positions_m(t_s)
+        v = self.event.axle_speeds_m_s(t_s)
+        road = self.event.road
+        return x, v, self.beam.point_weights(x), road.elevation_m(x), road.slope(x)
+
+    def deck_under_axles(self, y, weights):
+        """Deflection y_b(x_i) and slope y_b'(x_i) of the deck under each axle."""
+        i, wl, wr = weights
+        deflection = wl * y[i] + wr * y[i + 1]
+        on = (wl + wr) > 0
+        slope = np.where(on, (y[i + 1] - y[i]) / self.beam.dx_m, 0.0)
+        return deflection, slope
+
+    def contact_forces(self, y, ydot, u, udot, kinematics) -> np.ndarray:
+        """Tyre forces F_i (N, pressing on the deck) from the two sides' states (eq 15)."""
+        x, v, weights, r, r_slope = kinematics
+        y_b, y_b_slope = self.deck_under_axles(y, weights)
+        ydot_b, _ = self.deck_under_axles(ydot, weights)
+        w = self.wheel_map @ u
+        wdot = self.wheel_map @ udot
+        compression = r + y_b - w
+        rate = v * r_slope + ydot_b + v * y_b_slope - wdot
+        force = self.static_loads + self.tyre_stiffness * compression + self.tyre_damping * rate
+        return np.maximum(force, 0.0) if self.uplift else force
+
+    def beam_load(self, forces, weights) -> np.ndarray:
+        """Nodal load intensities (N/m, upward positive) of the axle forces."""
+        i, wl, wr = weights
+        load = np.zeros(self.beam.elements - 1)
+        np.add.at(load, i, -forces * wl / self.beam.dx_m)
+        np.add.at(load, i + 1, -forces * wr / self.beam.dx_m)
+        return load
+
+    # -- static counterpart (DESIGN §1) ------------------------------------------------------
+
+    @cached_property
+    def static_moment_influence(self) -> np.ndarray:
+        """Sagging moment at every interior node per unit nodal load: D2·K_b⁻¹ (m)."""
+        return self.beam.moment_matrix() @ scipy.linalg.cho_solve(
+            scipy.linalg.cho_factor(self.beam_stiffness), np.eye(self.beam.elements - 1))
+
+    def static_moments(self, weights, mask=None) -> np.ndarray:
+        """Quasi-static moment field (N·m) of the static axle loads at their positions."""
+        loads = self.static_loads if mask is None else np.where(mask, self.static_loads, 0.0)
+        return self.static_moment_influence @ self.beam_load(loads, weights)

@@ -1,0 +1,100 @@
+"""Hand-coded reference solver: the paper's algorithm (section 4, Fig 3), written for clarity.
+
+At every step the tyre forces are found by trial and error: assume the forces, advance the FD
+beam and the vehicles with them (Wilson-θ or Newmark, eqs 19–24), recompute the forces from the
+contact law (eq 15) and repeat until they stop changing. It is kept as the yardstick for the
+Newton and batched solvers, not for speed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .coupling import CoupledSystem
+from .integrators import time_axis
+
+#: Forces agree when they change by less than this fraction of the largest static axle load.
+FORCE_TOLERANCE = 1e-10
+MAX_ITERATIONS = 200
+
+
+class ConvergenceError(RuntimeError):
+    """A step whose tyre forces did not converge; says when, which vehicle and axle, and why."""
+
+
+@dataclass(frozen=True)
+class History:
+    """State histories of one simulation, one row per time step (SI units)."""
+
+    t_s: np.ndarray                 # (n_t,)
+    deflection_m: np.ndarray        # (n_t, N-1) interior nodes, upward positive
+    vehicle_displacement: np.ndarray  # (n_t, n_dofs) stacked vehicle DOFs
+    contact_force_n: np.ndarray     # (n_t, n_axles) pressing on the deck
+    iterations: np.ndarray          # (n_t,) solver iterations per step (0 at t = 0)
+
+
+def initial_state(system: CoupledSystem):
+    """Beam at rest, vehicles in static equilibrium, accelerations from the equations at t = 0."""
+    n_beam, n_dofs = system.beam.elements - 1, system.n_dofs
+    y = np.zeros(n_beam)
+    u = np.zeros(n_dofs)
+    kinematics = system.axles_at(0.0)
+    forces = system.contact_forces(y, y, u, u, kinematics)
+    y_acc = system.beam_load(forces, kinematics[2]) / system.beam.mass_per_length_kg_m
+    u_acc = (np.linalg.solve(system.vehicle_mass,
+                             system.wheel_map.T @ (forces - system.static_loads))
+             if n_dofs else u)
+    return (y, y.copy(), y_acc), (u, u.copy(), u_acc), forces
+
+
+def describe_axle(system: CoupledSystem, axle: int) -> str:
+    vehicle = int(system.event.axle_vehicle[axle])
+    first = int(np.flatnonzero(system.event.axle_vehicle == vehicle)[0])
+    name = system.event.crossings[vehicle].vehicle.axles[axle - first]
+    return f"vehicle {vehicle + 1}, axle {name}"
+
+
+def simulate_reference(system: CoupledSystem) -> History:
+    """March the coupled system through the event with trial-and-error tyre forces."""
+    scheme, dt, h = system.scheme, system.dt_s, system.h_s
+    t = time_axis(system.event.duration_s, dt)
+    (y, yv, ya), (u, uv, ua), forces = initial_state(system)
+    rows = {"y": [y], "u": [u], "F": [forces], "it": [0]}
+    scale = max(system.static_loads.max(), 1.0)
+    for n in range(1, len(t)):
+        kinematics = system.axles_at(t[n - 1] + h)
+        y_p, yv_p = scheme.predict(y, yv, ya, h)
+        u_p, uv_p = scheme.predict(u, uv, ua, h)
+        beam_rhs = -system.beam_damping @ yv_p - system.beam_stiffness @ y_p
+        vehicle_rhs = -system.vehicle_damping @ uv_p - system.vehicle_stiffness @ u_p
+        for iteration in range(1, MAX_ITERATIONS + 1):
+            ya_t = scipy.linalg.cho_solve(system.beam_factor,
+                                          beam_rhs + system.beam_load(forces, kinematics[2]))
+            ua_t = (scipy.linalg.cho_solve(system.vehicle_factor, vehicle_rhs +
+                                           system.wheel_map.T @ (forces - system.static_loads))
+                    if system.n_dofs else ua)
+            y_t, yv_t = scheme.correct(y_p, yv_p, ya_t, h)
+            u_t, uv_t = scheme.correct(u_p, uv_p, ua_t, h)
+            new = system.contact_forces(y_t, yv_t, u_t, uv_t, kinematics)
+            change = np.abs(new - forces)
+            forces = new
+            if change.max() <= FORCE_TOLERANCE * scale:
+                break
+        else:
+            axle = int(np.argmax(change))
+            raise ConvergenceError(
+                f"trial and error did not converge at t = {t[n]:.6g} s ({describe_axle(system, axle)}"
+                f", x = {kinematics[0][axle]:.4g} m): the force still changed by "
+                f"{change[axle]:.3g} N after {MAX_ITERATIONS} iterations")
+        y, yv, ya = scheme.advance(y, yv, ya, ya_t, dt)
+        u, uv, ua = scheme.advance(u, uv, ua, ua_t, dt)
+        forces_now = system.contact_forces(y, yv, u, uv, system.axles_at(t[n]))
+        rows["y"].append(y)
+        rows["u"].append(u)
+        rows["F"].append(forces_now)
+        rows["it"].append(iteration)
+    return History(t, np.array(rows["y"]), np.array(rows["u"]).reshape(len(t), system.n_dofs),
+                   np.array(rows["F"]), np.array(rows["it"]))

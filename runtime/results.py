@@ -1,0 +1,134 @@
+"""What the engineer asks of a simulation: DAF, COP, maxima, contact loss (DESIGN §1).
+
+- ``daf``: max over x and t of the dynamic sagging moment over the max of the static moment of
+  the same event (all vehicles, the same static axle loads at the same positions);
+- ``daf_single``: the same dynamic maximum over the static maximum of the first vehicle alone
+  (the normalisation of the paper's Table 4);
+- ``cop``: x/L where the dynamic maximum occurs, with its time ``t_max_s``;
+- stresses |σ| = M (h/2)/I (eqs 25–27, eq 26 read as M = EI y'') when a section height is given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .coupling import CoupledSystem
+from .reference import History
+
+
+@dataclass(frozen=True)
+class ContactLoss:
+    """An interval in which one axle carried nothing (tyre off the road)."""
+
+    vehicle: int
+    axle: str
+    t_start_s: float
+    t_end_s: float
+    x_start_m: float
+    x_end_m: float
+
+
+@dataclass(frozen=True)
+class Result:
+    """The quantities of one simulation, SI units (N·m, Pa, s, m)."""
+
+    daf: float
+    daf_single: float
+    cop: float
+    t_max_s: float
+    max_moment_n_m: float
+    max_static_moment_n_m: float
+    max_static_moment_single_n_m: float
+    max_stress_pa: float | None
+    lost_contact: tuple[ContactLoss, ...]
+    steps: int
+    dt_s: float
+    dt_rule: str
+    iterations_max: int
+    iterations_total: int
+    solver: str
+    midspan: dict = field(repr=False, default_factory=dict)
+    history: History | None = field(repr=False, default=None)
+
+    def summary(self) -> dict:
+        """The JSON object of ``vbigen simulate --json`` (keys documented in the README)."""
+        return {
+            "daf": self.daf, "daf_single": self.daf_single, "cop": self.cop,
+            "t_max": self.t_max_s, "max_moment": self.max_moment_n_m,
+            "max_static_moment": self.max_static_moment_n_m,
+            "max_static_moment_single": self.max_static_moment_single_n_m,
+            "max_stress": self.max_stress_pa,
+            "lost_contact": [vars(c) for c in self.lost_contact],
+            "steps": self.steps, "dt": self.dt_s, "dt_rule": self.dt_rule,
+            "newton_iterations_max": self.iterations_max,
+            "iterations_total": self.iterations_total, "solver": self.solver,
+            "units": {"max_moment": "N*m", "max_static_moment": "N*m", "max_stress": "Pa",
+                      "t_max": "s", "dt": "s", "cop": "x/L"},
+        }
+
+
+def contact_losses(system: CoupledSystem, history: History) -> tuple[ContactLoss, ...]:
+    """Every interval in which a tyre force was zero."""
+    off = history.contact_force_n <= 0.0
+    losses = []
+    positions = system.event.axle_positions_m(history.t_s)
+    for axle in range(system.n_axles):
+        steps = np.flatnonzero(off[:, axle])
+        if not steps.size:
+            continue
+        breaks = np.flatnonzero(np.diff(steps) > 1)
+        vehicle = int(system.event.axle_vehicle[axle])
+        first = int(np.flatnonzero(system.event.axle_vehicle == vehicle)[0])
+        name = system.event.crossings[vehicle].vehicle.axles[axle - first]
+        for run in np.split(steps, breaks + 1):
+            a, b = run[0], run[-1]
+            losses.append(ContactLoss(vehicle + 1, name, float(history.t_s[a]),
+                                      float(history.t_s[b]), float(positions[a, axle]),
+                                      float(positions[b, axle])))
+    return tuple(losses)
+
+
+def static_moment_fields(system: CoupledSystem, t_s: np.ndarray, mask=None) -> np.ndarray:
+    """Quasi-static moment fields (n_t, N-1) of the static axle loads at the times t."""
+    loads = system.static_loads if mask is None else np.where(mask, system.static_loads, 0.0)
+    index, wl, wr = system.beam.point_weights(system.event.axle_positions_m(t_s))
+    nodal = np.zeros((len(t_s), system.beam.elements - 1))
+    rows = np.broadcast_to(np.arange(len(t_s))[:, None], index.shape)
+    np.add.at(nodal, (rows, index), -loads * wl / system.beam.dx_m)
+    np.add.at(nodal, (rows, index + 1), -loads * wr / system.beam.dx_m)
+    return nodal @ system.static_moment_influence.T
+
+
+def evaluate(system: CoupledSystem, history: History, *, dt_rule: str, solver: str,
+             keep_history: bool = False) -> Result:
+    """Reduce state histories to the quantities of DESIGN §1."""
+    beam = system.beam
+    moments = history.deflection_m @ beam.moment_matrix().T
+    static = static_moment_fields(system, history.t_s)
+    first = system.event.axle_vehicle == 0
+    static_single = (static if first.all() else
+                     static_moment_fields(system, history.t_s, mask=first))
+    step, node = np.unravel_index(int(np.argmax(moments)), moments.shape)
+    max_moment = float(moments[step, node])
+    max_static, max_single = float(static.max()), float(static_single.max())
+    if not (np.isfinite(max_moment) and max_static > 0):
+        raise ArithmeticError(f"non-finite or zero moments (max {max_moment}, static "
+                              f"{max_static}): no load reached the bridge?")
+    mid = beam.elements // 2 - 1 if beam.elements % 2 == 0 else None
+    midspan = {}
+    if mid is not None:
+        midspan = {"t": history.t_s, "deflection": history.deflection_m[:, mid],
+                   "moment": moments[:, mid], "static_moment": static[:, mid]}
+    return Result(
+        daf=max_moment / max_static, daf_single=max_moment / max_single,
+        cop=float(beam.node_positions_m[node] / beam.span_m), t_max_s=float(history.t_s[step]),
+        max_moment_n_m=max_moment, max_static_moment_n_m=max_static,
+        max_static_moment_single_n_m=max_single,
+        max_stress_pa=(float(beam.extreme_fibre_stress_pa(max_moment))
+                       if beam.section_height_m else None),
+        lost_contact=contact_losses(system, history), steps=len(history.t_s) - 1,
+        dt_s=system.dt_s, dt_rule=dt_rule, iterations_max=int(history.iterations.max()),
+        iterations_total=int(history.iterations.sum()), solver=solver, midspan=midspan,
+        history=history if keep_history else None)

@@ -124,7 +124,7 @@ class Beam:
     # -- stiffness and moment (eqs 16, 17, 28, 29) --------------------------------------------
 
     def stiffness_matrix(self) -> np.ndarray:
-        """K = EI D4/Δx⁴ (N/m² per m of deflection), (N-1)×(N-1), symmetric positive definite."""
+        """K = EI D4/Δx⁴, (N-1)×(N-1), symmetric positive definite (N/m², N/m per m)."""
         d4 = _hinged_difference_matrix(*BEAM_STENCILS[self.stencil], self.elements)
         return self.flexural_rigidity_n_m2 / self.dx_m ** 4 * d4
 
@@ -200,7 +200,7 @@ class Beam:
                          / (2 * self.mass_per_length_kg_m * self.frequencies_rad_s))
 
     def damping_matrix(self) -> np.ndarray:
-        """C = S diag(c_j) Sᵀ on the interior nodes (N·s/m² per m/s of nodal velocity)."""
+        """C = S diag(c_j) Sᵀ on the interior nodes (N·s/m²: load intensity per m/s)."""
         shapes = self.modal_shapes
         return (shapes * self.modal_damping) @ shapes.T
 
@@ -282,7 +282,7 @@ PRESETS = {
 def beam_from_preset(name: str, **overrides) -> Beam:
     """A paper bridge, with any Beam field replaced (validated like a new Beam)."""
     if name not in PRESETS:
-        raise InputError("bridge", name, f"one of the presets {sorted(PRESETS)}")
+        raise InputError("preset", name, f"one of the presets {sorted(PRESETS)}")
     fields = {field.name for field in dataclasses.fields(Beam)}
     require_keys(name, overrides, fields)
     return dataclasses.replace(PRESETS[name], **overrides)

@@ -55,6 +55,37 @@ def _describe(args) -> int:
     return 0
 
 
+def _simulate(args) -> int:
+    from importlib.resources import files
+
+    from .simulate import simulate
+
+    path = args.case or files("vbigen.runtime").joinpath("default_case.toml")
+    result = simulate(Path(str(path)))
+    summary = result.summary()
+    if args.history:
+        summary["midspan"] = {key: list(map(float, value))
+                              for key, value in result.midspan.items()}
+        summary["units"]["midspan"] = {"t": "s", "deflection": "m", "moment": "N*m",
+                                       "static_moment": "N*m"}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(f"case: {path}")
+    print(f"solver: {result.solver}, {result.steps} steps of {result.dt_s * 1e3:.4g} ms "
+          f"({result.dt_rule}), at most {result.iterations_max} iterations a step")
+    print(f"DAF {result.daf:.4f} (one-vehicle normalisation {result.daf_single:.4f})")
+    print(f"max sagging moment {result.max_moment_n_m / 1e3:.1f} kN·m at x/L = {result.cop:.3f}, "
+          f"t = {result.t_max_s:.3f} s; static max {result.max_static_moment_n_m / 1e3:.1f} kN·m")
+    if result.max_stress_pa is not None:
+        print(f"max extreme-fibre stress {result.max_stress_pa / 1e6:.2f} MPa")
+    for loss in result.lost_contact:
+        print(f"vehicle {loss.vehicle} axle {loss.axle} lost contact from t = "
+              f"{loss.t_start_s:.3f} s to {loss.t_end_s:.3f} s (x = {loss.x_start_m:.2f} to "
+              f"{loss.x_end_m:.2f} m)")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="vbigen", description="Vehicle-bridge interaction: "
                                   "trucks crossing finite-difference beams (SI units).")
@@ -71,6 +102,14 @@ def parser() -> argparse.ArgumentParser:
     describe.add_argument("model", help="built-in model name or description file")
     describe.add_argument("--json", action="store_true", help="print one JSON object")
     describe.set_defaults(run=_describe)
+
+    simulate = commands.add_parser("simulate", help="run one case file (default: the paper "
+                                   "truck at 20 m/s on the 25 m bridge)")
+    simulate.add_argument("case", nargs="?", help="case file (.toml)")
+    simulate.add_argument("--json", action="store_true", help="print one JSON object")
+    simulate.add_argument("--history", action="store_true",
+                          help="add the mid-span histories to the JSON")
+    simulate.set_defaults(run=_simulate)
     return top
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
@@ -37,6 +38,17 @@ def block_diagonal(blocks: list[np.ndarray], rows: int | None = None) -> np.ndar
         out[r:r + n, c:c + m] = block
         r, c = r + n, c + m
     return out
+
+
+class AxleKinematics(NamedTuple):
+    """Where the axles are at one instant and what the deck and road are like there."""
+
+    x_m: np.ndarray            # positions
+    v_m_s: np.ndarray          # speeds
+    weights: tuple             # (i, w_i, w_{i+1}): deflection under the wheel, load transfer
+    road_m: np.ndarray         # r(x)
+    road_slope: np.ndarray     # r'(x)
+    slope_weights: tuple       # (i, w_i', w_{i+1}') in 1/m: deck slope y_b'(x)
 
 
 @dataclass(frozen=True)
@@ -134,30 +146,24 @@ class CoupledSystem:
 
     # -- kinematics and contact law ----------------------------------------------------------
 
-    def axles_at(self, t_s: float):
-        """Positions x (m), speeds v (m/s), interpolation (i, wl, wr), road r and r' there."""
+    def axles_at(self, t_s: float) -> AxleKinematics:
         x = self.event.axle_positions_m(t_s)
-        v = self.event.axle_speeds_m_s(t_s)
         road = self.event.road
-        return x, v, self.beam.point_weights(x), road.elevation_m(x), road.slope(x)
+        return AxleKinematics(x, self.event.axle_speeds_m_s(t_s), self.beam.point_weights(x),
+                              road.elevation_m(x), road.slope(x),
+                              self.beam.point_slope_weights(x))
 
-    def deck_under_axles(self, y, weights):
-        """Deflection y_b(x_i) and slope y_b'(x_i) of the deck under each axle."""
+    @staticmethod
+    def sample(y, weights) -> np.ndarray:
+        """Values of a nodal field under the axles with interpolation ``weights``."""
         i, wl, wr = weights
-        deflection = wl * y[i] + wr * y[i + 1]
-        on = (wl + wr) > 0
-        slope = np.where(on, (y[i + 1] - y[i]) / self.beam.dx_m, 0.0)
-        return deflection, slope
+        return wl * y[i] + wr * y[i + 1]
 
-    def contact_forces(self, y, ydot, u, udot, kinematics) -> np.ndarray:
+    def contact_forces(self, y, ydot, u, udot, k: AxleKinematics) -> np.ndarray:
         """Tyre forces F_i (N, pressing on the deck) from the two sides' states (eq 15)."""
-        x, v, weights, r, r_slope = kinematics
-        y_b, y_b_slope = self.deck_under_axles(y, weights)
-        ydot_b, _ = self.deck_under_axles(ydot, weights)
-        w = self.wheel_map @ u
-        wdot = self.wheel_map @ udot
-        compression = r + y_b - w
-        rate = v * r_slope + ydot_b + v * y_b_slope - wdot
+        compression = k.road_m + self.sample(y, k.weights) - self.wheel_map @ u
+        rate = (k.v_m_s * (k.road_slope + self.sample(y, k.slope_weights))
+                + self.sample(ydot, k.weights) - self.wheel_map @ udot)
         force = self.static_loads + self.tyre_stiffness * compression + self.tyre_damping * rate
         return np.maximum(force, 0.0) if self.uplift else force
 

@@ -57,44 +57,48 @@ def describe_axle(system: CoupledSystem, axle: int) -> str:
     return f"vehicle {vehicle + 1}, axle {name}"
 
 
+def trial_and_error(system: CoupledSystem, predictors, forces, kinematics, t_s: float):
+    """Accelerations at t_{n+θ} and tyre forces by fixed-point iteration on the forces."""
+    scheme, h = system.scheme, system.h_s
+    y_p, yv_p, u_p, uv_p = predictors
+    beam_rhs = -system.beam_damping @ yv_p - system.beam_stiffness @ y_p
+    vehicle_rhs = -system.vehicle_damping @ uv_p - system.vehicle_stiffness @ u_p
+    scale = max(system.static_loads.max(), 1.0)
+    for iteration in range(1, MAX_ITERATIONS + 1):
+        ya = scipy.linalg.cho_solve(system.beam_factor,
+                                    beam_rhs + system.beam_load(forces, kinematics[2]))
+        ua = (scipy.linalg.cho_solve(system.vehicle_factor, vehicle_rhs +
+                                     system.wheel_map.T @ (forces - system.static_loads))
+              if system.n_dofs else u_p)
+        y, yv = scheme.correct(y_p, yv_p, ya, h)
+        u, uv = scheme.correct(u_p, uv_p, ua, h)
+        new = system.contact_forces(y, yv, u, uv, kinematics)
+        change = np.abs(new - forces)
+        forces = new
+        if change.max() <= FORCE_TOLERANCE * scale:
+            return ya, ua, forces, iteration
+    axle = int(np.argmax(change))
+    raise ConvergenceError(
+        f"trial and error did not converge at t = {t_s:.6g} s ({describe_axle(system, axle)}, "
+        f"x = {kinematics[0][axle]:.4g} m): the force still changed by {change[axle]:.3g} N "
+        f"after {MAX_ITERATIONS} iterations")
+
+
 def simulate_reference(system: CoupledSystem) -> History:
     """March the coupled system through the event with trial-and-error tyre forces."""
     scheme, dt, h = system.scheme, system.dt_s, system.h_s
     t = time_axis(system.event.duration_s, dt)
     (y, yv, ya), (u, uv, ua), forces = initial_state(system)
     rows = {"y": [y], "u": [u], "F": [forces], "it": [0]}
-    scale = max(system.static_loads.max(), 1.0)
     for n in range(1, len(t)):
-        kinematics = system.axles_at(t[n - 1] + h)
-        y_p, yv_p = scheme.predict(y, yv, ya, h)
-        u_p, uv_p = scheme.predict(u, uv, ua, h)
-        beam_rhs = -system.beam_damping @ yv_p - system.beam_stiffness @ y_p
-        vehicle_rhs = -system.vehicle_damping @ uv_p - system.vehicle_stiffness @ u_p
-        for iteration in range(1, MAX_ITERATIONS + 1):
-            ya_t = scipy.linalg.cho_solve(system.beam_factor,
-                                          beam_rhs + system.beam_load(forces, kinematics[2]))
-            ua_t = (scipy.linalg.cho_solve(system.vehicle_factor, vehicle_rhs +
-                                           system.wheel_map.T @ (forces - system.static_loads))
-                    if system.n_dofs else ua)
-            y_t, yv_t = scheme.correct(y_p, yv_p, ya_t, h)
-            u_t, uv_t = scheme.correct(u_p, uv_p, ua_t, h)
-            new = system.contact_forces(y_t, yv_t, u_t, uv_t, kinematics)
-            change = np.abs(new - forces)
-            forces = new
-            if change.max() <= FORCE_TOLERANCE * scale:
-                break
-        else:
-            axle = int(np.argmax(change))
-            raise ConvergenceError(
-                f"trial and error did not converge at t = {t[n]:.6g} s ({describe_axle(system, axle)}"
-                f", x = {kinematics[0][axle]:.4g} m): the force still changed by "
-                f"{change[axle]:.3g} N after {MAX_ITERATIONS} iterations")
+        predictors = (*scheme.predict(y, yv, ya, h), *scheme.predict(u, uv, ua, h))
+        ya_t, ua_t, forces, iterations = trial_and_error(
+            system, predictors, forces, system.axles_at(t[n - 1] + h), t[n])
         y, yv, ya = scheme.advance(y, yv, ya, ya_t, dt)
         u, uv, ua = scheme.advance(u, uv, ua, ua_t, dt)
-        forces_now = system.contact_forces(y, yv, u, uv, system.axles_at(t[n]))
         rows["y"].append(y)
         rows["u"].append(u)
-        rows["F"].append(forces_now)
-        rows["it"].append(iteration)
+        rows["F"].append(system.contact_forces(y, yv, u, uv, system.axles_at(t[n])))
+        rows["it"].append(iterations)
     return History(t, np.array(rows["y"]), np.array(rows["u"]).reshape(len(t), system.n_dofs),
                    np.array(rows["F"]), np.array(rows["it"]))

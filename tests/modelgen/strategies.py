@@ -1,0 +1,256 @@
+"""Hypothesis strategies for random *valid* vehicle descriptions, as parsed TOML (raw dicts).
+
+Two families, in realistic ranges of mass, inertia, stiffness and damping:
+
+- :func:`rigid_trucks`: one pitching body on 2–4 axles;
+- :func:`tractor_semitrailers`: a pitching tractor on 2 axles carrying, through an articulation
+  (fifth wheel), a pitching semi-trailer on 1–3 axles.
+
+Any axle may sit directly on its body (tyre only, ``body`` + ``position``, unsprung mass absent,
+0 or carried rigidly) instead of on a suspension. Every numeric field is, at random, a plain
+number (the library makes it a parameter of its own), a declared parameter referred to by name,
+or for negative positions the expression ``"-name"``; trailer axles may share one set of
+parameters (as the paper truck does). Axles are listed front to rear with at least 1 m between
+neighbours, and the centre of gravity of each body lies between the supports that carry it, so
+the static loads are positive for all but rare, strongly statically indeterminate draws; those
+the library refuses are counted by ``test_mechanics.test_refused_draws_are_rare``.
+
+:func:`assemble` evaluates such a raw dict independently of the library (NumPy, from the
+kinematics y + d·θ and eq 31), as an oracle for the derived matrices and static loads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from hypothesis import strategies as st
+
+GRAVITY = 9.81
+
+MASS_RANGE = {"truck": (3.0e3, 30.0e3), "tractor": (4.0e3, 9.0e3), "trailer": (8.0e3, 35.0e3)}
+GYRATION_RANGE = {"truck": (1.0, 3.0), "tractor": (0.8, 1.5), "trailer": (2.0, 4.0)}  # m
+UNSPRUNG_RANGE = (300.0, 1500.0)         # kg
+SUSPENSION_STIFFNESS = (2.0e5, 2.0e6)    # N/m
+SUSPENSION_DAMPING = (0.0, 4.0e4)        # N·s/m
+TYRE_STIFFNESS = (8.0e5, 5.0e6)          # N/m
+TYRE_DAMPING = (0.0, 5.0e3)              # N·s/m
+
+
+def _float(low: float, high: float) -> st.SearchStrategy[float]:
+    return st.floats(low, high, allow_nan=False, allow_infinity=False)
+
+
+class _Values:
+    """Emits numeric fields as a number, a declared parameter or ``-parameter``."""
+
+    def __init__(self, draw):
+        self.draw = draw
+        self.parameters: dict[str, float] = {}
+
+    def __call__(self, name: str, value: float) -> float | str:
+        style = self.draw(st.sampled_from(("number", "parameter")))
+        if style == "number":
+            return float(value)
+        return self.declare(name, value)
+
+    def declare(self, name: str, value: float) -> str:
+        """A declared parameter ``p_<name>`` holding |value|, referred to with its sign."""
+        symbol = f"p_{name}"
+        assert symbol not in self.parameters, symbol
+        self.parameters[symbol] = abs(float(value))
+        return f"-{symbol}" if value < 0 else symbol
+
+
+def _body(draw, values: _Values, name: str, family: str) -> dict:
+    mass = draw(_float(*MASS_RANGE[family]))
+    radius = draw(_float(*GYRATION_RANGE[family]))
+    return {"name": name, "mass": values(f"{name}_m", mass),
+            "pitch_inertia": values(f"{name}_I", mass * radius ** 2)}
+
+
+def _axle_set(draw, values: _Values, axle: str, body: str, x: float, shared: dict | None,
+              on_body: bool) -> tuple[dict | None, dict]:
+    """One axle at ``x`` behind the centre of gravity of ``body``: (suspension or None, axle)."""
+    tyre_damping = draw(st.one_of(st.just(0.0), _float(*TYRE_DAMPING)))
+    if on_body:
+        table = {"name": axle, "body": body, "position": values(f"{axle}_x", x),
+                 "tyre_stiffness": values(f"{axle}_kt", draw(_float(*TYRE_STIFFNESS))),
+                 "tyre_damping": values(f"{axle}_ct", tyre_damping)}
+        carried = draw(st.sampled_from(("absent", "zero", "mass")))
+        if carried == "zero":
+            table["unsprung_mass"] = 0.0
+        elif carried == "mass":
+            table["unsprung_mass"] = values(f"{axle}_mu", draw(_float(200.0, 1200.0)))
+        return None, table
+    suspension = f"s_{axle}"
+    if shared is not None:
+        spring, damper, mass, tyre = shared["k"], shared["c"], shared["m"], shared["kt"]
+    else:
+        spring = values(f"{axle}_k", draw(_float(*SUSPENSION_STIFFNESS)))
+        damper = values(f"{axle}_c", draw(_float(*SUSPENSION_DAMPING)))
+        mass = values(f"{axle}_mu", draw(_float(*UNSPRUNG_RANGE)))
+        tyre = values(f"{axle}_kt", draw(_float(*TYRE_STIFFNESS)))
+    susp = {"name": suspension, "body": body, "position": values(f"{axle}_x", x),
+            "stiffness": spring}
+    if draw(st.booleans()) or shared is not None:      # damping may be left at its default 0
+        susp["damping"] = damper
+    table = {"name": axle, "suspension": suspension, "unsprung_mass": mass,
+             "tyre_stiffness": tyre}
+    if draw(st.booleans()):                             # tyre damping may default to 0
+        table["tyre_damping"] = values(f"{axle}_ct", tyre_damping)
+    return susp, table
+
+
+def _description(name: str, values: _Values, bodies, articulations, suspensions, axles):
+    raw = {"name": name, "summary": "drawn by Hypothesis", "bodies": bodies,
+           "suspensions": [s for s in suspensions if s is not None], "axles": axles}
+    if articulations:
+        raw["articulations"] = articulations
+    if values.parameters:
+        raw["parameters"] = dict(values.parameters)
+    return raw
+
+
+@st.composite
+def rigid_trucks(draw, n_axles: st.SearchStrategy[int] | None = None) -> dict:
+    """One pitching body on 2–4 axles, the centre of gravity between the outer axles."""
+    values = _Values(draw)
+    n = draw(n_axles if n_axles is not None else st.integers(2, 4))
+    body = _body(draw, values, "body", "truck")
+    spacings = [draw(_float(1.0, 5.5)) for _ in range(n - 1)]
+    wheelbase = sum(spacings)
+    cg = draw(_float(0.3, 0.7)) * wheelbase           # behind the front axle
+    x = np.concatenate([[0.0], np.cumsum(spacings)]) - cg
+    suspensions, axles = [], []
+    for i, xi in enumerate(x):
+        susp, axle = _axle_set(draw, values, f"a{i + 1}", "body", float(xi), None,
+                               on_body=draw(st.integers(0, 3)) == 0)
+        suspensions.append(susp)
+        axles.append(axle)
+    return _description(f"truck-{n}", values, [body], [], suspensions, axles)
+
+
+@st.composite
+def tractor_semitrailers(draw, n_trailer_axles: st.SearchStrategy[int] | None = None) -> dict:
+    """A tractor on 2 axles with a fifth wheel near its drive axle; a semi-trailer on 1–3."""
+    values = _Values(draw)
+    n = draw(n_trailer_axles if n_trailer_axles is not None else st.integers(1, 3))
+    tractor = _body(draw, values, "tractor", "tractor")
+    trailer = _body(draw, values, "trailer", "trailer")
+    b1 = draw(_float(0.3, 1.5))                        # front axle ahead of the tractor's cg
+    b2 = draw(_float(3.0, 4.5)) - b1                   # drive axle behind it
+    b5 = b2 + draw(_float(-0.8, 0.1))                  # fifth wheel, near the drive axle
+    b4 = draw(_float(3.0, 7.0))                        # trailer cg behind the fifth wheel
+    b3 = np.cumsum([draw(_float(0.5, 3.0))] + [draw(_float(1.0, 1.5)) for _ in range(n - 1)])
+    articulation = {"body": "trailer", "on": "tractor",
+                    "position_on": values("b5", b5), "position": values("b4", -b4)}
+    suspensions, axles = [], []
+    for i, xi in enumerate((-b1, b2)):
+        susp, axle = _axle_set(draw, values, f"t{i + 1}", "tractor", xi, None,
+                               on_body=draw(st.integers(0, 4)) == 0)
+        suspensions.append(susp)
+        axles.append(axle)
+    shared = None
+    if n > 1 and draw(st.booleans()):
+        shared = {"k": values.declare("trailer_k", draw(_float(*SUSPENSION_STIFFNESS))),
+                  "c": values.declare("trailer_c", draw(_float(*SUSPENSION_DAMPING))),
+                  "m": values.declare("trailer_mu", draw(_float(*UNSPRUNG_RANGE))),
+                  "kt": values.declare("trailer_kt", draw(_float(*TYRE_STIFFNESS)))}
+    for i, xi in enumerate(b3):
+        susp, axle = _axle_set(draw, values, f"r{i + 1}", "trailer", float(xi), shared,
+                               on_body=shared is None and draw(st.integers(0, 4)) == 0)
+        suspensions.append(susp)
+        axles.append(axle)
+    return _description(f"artic-2-{n}", values, [tractor, trailer], [articulation],
+                        suspensions, axles)
+
+
+def vehicles() -> st.SearchStrategy[dict]:
+    """Either family."""
+    return st.one_of(rigid_trucks(), tractor_semitrailers())
+
+
+# --- independent numeric oracle --------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Assembled:
+    """A drawn description evaluated numerically at its default values."""
+
+    dofs: tuple[str, ...]
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+    gravity: np.ndarray
+    wheel_map: np.ndarray
+    tyre_stiffness: np.ndarray
+    axle_x: np.ndarray
+    total_mass: float
+    static_loads: np.ndarray
+
+
+def value(raw: dict, field: float | str | None, default: float = 0.0) -> float:
+    """A field as drawn above: a number, ``name`` or ``-name`` of a declared parameter."""
+    if field is None:
+        return default
+    if isinstance(field, str):
+        sign = -1.0 if field.startswith("-") else 1.0
+        return sign * raw["parameters"][field.lstrip("-")]
+    return float(field)
+
+
+def assemble(raw: dict) -> Assembled:
+    """M, C, K, f_g, W and the static loads of a drawn description, written out directly."""
+    bodies = raw["bodies"]
+    hung = {a["body"]: a for a in raw.get("articulations", [])}
+    dofs = [f"{b['name']}.{kind}" for b in bodies
+            for kind in (("pitch",) if b["name"] in hung else ("y", "pitch"))]
+    dofs += [f"{a['name']}.y" for a in raw["axles"] if "suspension" in a]
+    n = len(dofs)
+    unit = {d: np.eye(n)[i] for i, d in enumerate(dofs)}
+    pitch = {b["name"]: unit[f"{b['name']}.pitch"] for b in bodies}
+    heave, x_cg = {}, {}
+    for b in bodies:                                   # carriers come first in our draws
+        pin = hung.get(b["name"])
+        if pin is None:
+            heave[b["name"]], x_cg[b["name"]] = unit[f"{b['name']}.y"], 0.0
+        else:                                          # eq 31: y_S = y_T + b5 θ_T + b4 θ_S
+            on, d_on, d = pin["on"], value(raw, pin["position_on"]), value(raw, pin["position"])
+            heave[b["name"]] = heave[on] + d_on * pitch[on] - d * pitch[b["name"]]
+            x_cg[b["name"]] = x_cg[on] + d_on - d
+    M, C, K = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    f_g = np.zeros(n)
+    total = 0.0
+    for b in bodies:
+        m, inertia = value(raw, b["mass"]), value(raw, b["pitch_inertia"])
+        h, p = heave[b["name"]], pitch[b["name"]]
+        M += m * np.outer(h, h) + inertia * np.outer(p, p)
+        f_g -= m * GRAVITY * h
+        total += m
+    suspensions = {s["name"]: s for s in raw["suspensions"]}
+    wheels, kt, x_axle = [], [], []
+    for a in raw["axles"]:
+        if "suspension" in a:
+            s = suspensions[a["suspension"]]
+            d = value(raw, s["position"])
+            w = unit[f"{a['name']}.y"]
+            stroke = heave[s["body"]] + d * pitch[s["body"]] - w
+            K += value(raw, s["stiffness"]) * np.outer(stroke, stroke)
+            C += value(raw, s.get("damping")) * np.outer(stroke, stroke)
+            body = s["body"]
+        else:
+            body, d = a["body"], value(raw, a["position"])
+            w = heave[body] + d * pitch[body]
+        mu = value(raw, a.get("unsprung_mass"))
+        M += mu * np.outer(w, w)
+        f_g -= mu * GRAVITY * w
+        total += mu
+        K += value(raw, a["tyre_stiffness"]) * np.outer(w, w)
+        C += value(raw, a.get("tyre_damping")) * np.outer(w, w)
+        wheels.append(w)
+        kt.append(value(raw, a["tyre_stiffness"]))
+        x_axle.append(x_cg[body] + d)
+    W, kt = np.array(wheels), np.array(kt)
+    loads = -kt * (W @ np.linalg.solve(K, f_g))
+    return Assembled(tuple(dofs), M, C, K, f_g, W, kt, np.array(x_axle), total, loads)

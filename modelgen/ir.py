@@ -15,6 +15,14 @@ from dataclasses import asdict, dataclass, field
 import sympy
 
 from .mechanics import GRAVITY, MechanicalModel
+from .stencils import (
+    BEAM_STENCILS,
+    MOMENT_STENCILS,
+    THETA,
+    central_weights,
+    sine_symbol_half_angle,
+    truncation_order,
+)
 
 FORMAT_VERSION = 1
 
@@ -112,3 +120,32 @@ def to_ir(model: MechanicalModel) -> ModelIR:
         matrices={key: text(getattr(model, key)) for key in MATRICES},
         total_mass=str(model.total_mass), defaults=dict(d.parameters),
     )
+
+
+@dataclass(frozen=True)
+class StencilIR:
+    """One FD stencil as data: exact rational weights, truncation order, its sine symbol."""
+
+    derivative: int
+    points: int
+    weights: tuple[str, ...]
+    order: int
+    sine_symbol: str
+
+    @property
+    def name(self) -> str:
+        return f"d{self.derivative}_{self.points}"
+
+
+def stencil_irs() -> tuple[StencilIR, ...]:
+    """The beam (eqs 16, 17) and moment (eqs 28, 29) stencils in their intermediate form."""
+    pairs = sorted({*BEAM_STENCILS.values(), *MOMENT_STENCILS.values()})
+    return tuple(
+        StencilIR(d, p, tuple(str(w) for w in central_weights(d, p)), truncation_order(d, p),
+                  str(sine_symbol_half_angle(central_weights(d, p))))
+        for d, p in pairs)
+
+
+def stencils_hash(stencils: tuple[StencilIR, ...]) -> str:
+    text = json.dumps([asdict(s) for s in stencils], sort_keys=True)
+    return hashlib.sha256(f"{FORMAT_VERSION}:{THETA}:{text}".encode()).hexdigest()[:16]

@@ -11,7 +11,7 @@ import jinja2
 import sympy
 from sympy.printing.numpy import NumPyPrinter
 
-from .ir import MATRICES, VECTORS, ModelIR
+from .ir import MATRICES, VECTORS, ModelIR, StencilIR, stencils_hash
 
 TEMPLATES = files("vbigen.templates")
 
@@ -90,3 +90,21 @@ def render_vehicle(ir: ModelIR) -> str:
         total_used=[(str(s), ir.parameters.index(str(s))) for s in
                     sorted(total.free_symbols, key=str)],
     )
+
+
+def render_stencils(stencils: tuple[StencilIR, ...]) -> str:
+    """The NumPy module of the FD stencils: weights, orders and sine symbols."""
+    theta = sympy.Symbol("theta", real=True)
+    symbols = [numpy_source(sympy.sympify(s.sine_symbol, locals={"theta": theta}))
+               for s in stencils]
+    return environment().get_template("stencils.py.j2").render(
+        stencils=list(zip(stencils, symbols, strict=True)), hash=stencils_hash(stencils),
+        generator=generator_version(),
+        floats=lambda weights: ", ".join(repr(float(sympy.Rational(w))) for w in weights))
+
+
+def write_stencils(stencils: tuple[StencilIR, ...], directory: Path) -> Path:
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / "fd_stencils.py"
+    path.write_text(render_stencils(stencils))
+    return path

@@ -19,18 +19,10 @@ from numbers import Integral
 
 import numpy as np
 import scipy.linalg
-import sympy
 
+from ..generated import fd_stencils
 from ..modelgen.errors import InputError, require_keys, require_number
-from ..modelgen.stencils import (
-    BEAM_STENCILS,
-    MOMENT_STENCILS,
-    THETA,
-    central_weights,
-    hinged_ghost,
-    offsets,
-    sine_symbol_half_angle,
-)
+from ..modelgen.stencils import BEAM_STENCILS, MOMENT_STENCILS, hinged_ghost, offsets
 
 DAMPING_MODELS = ("mass", "modal", "rayleigh", "none")
 """Eq 8–9's mass-proportional 2μξω_1 (the paper), ξ in every mode, Rayleigh, undamped."""
@@ -51,7 +43,7 @@ def _readonly(array: np.ndarray) -> np.ndarray:
 @lru_cache
 def _hinged_difference_matrix(derivative: int, points: int, n_elements: int) -> np.ndarray:
     """Δx^d times the central difference operator on the interior nodes, ghosts folded in."""
-    weights = central_weights(derivative, points)
+    weights = fd_stencils.WEIGHTS[(derivative, points)]
     matrix = np.zeros((n_elements - 1, n_elements - 1))
     for row, node in enumerate(range(1, n_elements)):
         for k, w in zip(offsets(points), weights, strict=True):
@@ -61,11 +53,9 @@ def _hinged_difference_matrix(derivative: int, points: int, n_elements: int) -> 
     return _readonly(matrix)
 
 
-@lru_cache
 def _symbol(derivative: int, points: int):
     """θ ↦ Σ_k w_k cos(kθ) as a numpy function, in the cancellation-free half-angle form."""
-    return sympy.lambdify(THETA, sine_symbol_half_angle(central_weights(derivative, points)),
-                          "numpy")
+    return fd_stencils.SINE_SYMBOL[(derivative, points)]
 
 
 def _require_points(field: str, value: object, stencils: dict, equations: str) -> None:

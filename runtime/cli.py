@@ -14,7 +14,7 @@ def _generate(args) -> int:
     from ..modelgen.description import builtin_names, load_description
     from ..modelgen.ir import to_ir
     from ..modelgen.mechanics import derive
-    from ..modelgen.render import write_module
+    from ..modelgen.render import write_module, write_stencils
 
     sources = builtin_names() if args.builtins else [args.description]
     if not sources or sources == [None]:
@@ -25,6 +25,10 @@ def _generate(args) -> int:
         ir = to_ir(derive(load_description(source)))
         path = write_module(ir, directory)
         print(f"{path}  ({ir.name}, {len(ir.dofs)} DOF, structure {ir.structure_hash})")
+    if args.builtins:
+        from ..modelgen.ir import stencil_irs
+
+        print(f"{write_stencils(stencil_irs(), directory)}  (FD stencils)")
     return 0
 
 

@@ -69,36 +69,57 @@ def _body(draw, values: _Values, name: str, family: str) -> dict:
             "pitch_inertia": values(f"{name}_I", mass * radius ** 2)}
 
 
-def _axle_set(draw, values: _Values, axle: str, body: str, x: float, shared: dict | None,
-              on_body: bool) -> tuple[dict | None, dict]:
-    """One axle at ``x`` behind the centre of gravity of ``body``: (suspension or None, axle)."""
-    tyre_damping = draw(st.one_of(st.just(0.0), _float(*TYRE_DAMPING)))
+def _maybe(strategy: st.SearchStrategy[float]) -> st.SearchStrategy[float | None]:
+    """A value, 0, or None: the key is left out and defaults to 0."""
+    return st.one_of(st.none(), st.just(0.0), strategy)
+
+
+def _axle_draw(draw, on_body: bool, shared: dict | None = None) -> dict:
+    """The numbers of one axle (``shared``: those of a trailer group sharing parameters)."""
     if on_body:
-        table = {"name": axle, "body": body, "position": values(f"{axle}_x", x),
-                 "tyre_stiffness": values(f"{axle}_kt", draw(_float(*TYRE_STIFFNESS))),
-                 "tyre_damping": values(f"{axle}_ct", tyre_damping)}
-        carried = draw(st.sampled_from(("absent", "zero", "mass")))
-        if carried == "zero":
-            table["unsprung_mass"] = 0.0
-        elif carried == "mass":
-            table["unsprung_mass"] = values(f"{axle}_mu", draw(_float(200.0, 1200.0)))
-        return None, table
-    suspension = f"s_{axle}"
+        return {"on_body": True, "kt": draw(_float(*TYRE_STIFFNESS)),
+                "ct": draw(_maybe(_float(*TYRE_DAMPING))),
+                "mu": draw(_maybe(_float(200.0, 1200.0)))}
     if shared is not None:
-        spring, damper, mass, tyre = shared["k"], shared["c"], shared["m"], shared["kt"]
+        return {"on_body": False, **shared, "ct": None}
+    return {"on_body": False, "k": draw(_float(*SUSPENSION_STIFFNESS)),
+            "c": draw(_maybe(_float(*SUSPENSION_DAMPING))),
+            "mu": draw(_float(*UNSPRUNG_RANGE)), "kt": draw(_float(*TYRE_STIFFNESS)),
+            "ct": draw(_maybe(_float(*TYRE_DAMPING)))}
+
+
+def _support_stiffness(axle: dict) -> float:
+    """Vertical stiffness of an axle under its body: suspension and tyre in series."""
+    if axle["on_body"]:
+        return axle["kt"]
+    return axle["k"] * axle["kt"] / (axle["k"] + axle["kt"])
+
+
+def _axle_tables(values: _Values, axle: str, body: str, x: float, numbers: dict,
+                 shared: dict | None = None) -> tuple[dict | None, dict]:
+    """The TOML tables of one axle at ``x`` behind the cg of ``body``: (suspension, axle)."""
+
+    def put(table: dict, key: str, name: str, number: float | None) -> None:
+        if number is not None:
+            table[key] = values(name, number)
+
+    if numbers["on_body"]:
+        table = {"name": axle, "body": body, "position": values(f"{axle}_x", x),
+                 "tyre_stiffness": values(f"{axle}_kt", numbers["kt"])}
+        put(table, "tyre_damping", f"{axle}_ct", numbers["ct"])
+        put(table, "unsprung_mass", f"{axle}_mu", numbers["mu"])
+        return None, table
+    susp = {"name": f"s_{axle}", "body": body, "position": values(f"{axle}_x", x)}
+    table = {"name": axle, "suspension": f"s_{axle}"}
+    if shared is not None:
+        susp.update(stiffness=shared["k"], damping=shared["c"])
+        table.update(unsprung_mass=shared["mu"], tyre_stiffness=shared["kt"])
     else:
-        spring = values(f"{axle}_k", draw(_float(*SUSPENSION_STIFFNESS)))
-        damper = values(f"{axle}_c", draw(_float(*SUSPENSION_DAMPING)))
-        mass = values(f"{axle}_mu", draw(_float(*UNSPRUNG_RANGE)))
-        tyre = values(f"{axle}_kt", draw(_float(*TYRE_STIFFNESS)))
-    susp = {"name": suspension, "body": body, "position": values(f"{axle}_x", x),
-            "stiffness": spring}
-    if draw(st.booleans()) or shared is not None:      # damping may be left at its default 0
-        susp["damping"] = damper
-    table = {"name": axle, "suspension": suspension, "unsprung_mass": mass,
-             "tyre_stiffness": tyre}
-    if draw(st.booleans()):                             # tyre damping may default to 0
-        table["tyre_damping"] = values(f"{axle}_ct", tyre_damping)
+        susp["stiffness"] = values(f"{axle}_k", numbers["k"])
+        put(susp, "damping", f"{axle}_c", numbers["c"])
+        table["unsprung_mass"] = values(f"{axle}_mu", numbers["mu"])
+        table["tyre_stiffness"] = values(f"{axle}_kt", numbers["kt"])
+    put(table, "tyre_damping", f"{axle}_ct", numbers["ct"])
     return susp, table
 
 
@@ -114,26 +135,39 @@ def _description(name: str, values: _Values, bodies, articulations, suspensions,
 
 @st.composite
 def rigid_trucks(draw, n_axles: st.SearchStrategy[int] | None = None) -> dict:
-    """One pitching body on 2–4 axles, the centre of gravity between the outer axles."""
+    """One pitching body on 2–4 axles, 1–5.5 m apart.
+
+    The centre of gravity is put at x̄ + t·σ, x̄ and σ the mean and spread of the axle
+    positions weighted by their support stiffness k_i: the sprung weight then loads axle i
+    by ∝ k_i (1 + t (x_i − x̄)/σ), positive for |t| < min sqrt(w_i / (1 − w_i)), w_i = k_i/Σk.
+    """
     values = _Values(draw)
     n = draw(n_axles if n_axles is not None else st.integers(2, 4))
     body = _body(draw, values, "body", "truck")
-    spacings = [draw(_float(1.0, 5.5)) for _ in range(n - 1)]
-    wheelbase = sum(spacings)
-    cg = draw(_float(0.3, 0.7)) * wheelbase           # behind the front axle
-    x = np.concatenate([[0.0], np.cumsum(spacings)]) - cg
+    numbers = [_axle_draw(draw, on_body=draw(st.integers(0, 3)) == 0) for _ in range(n)]
+    c = np.concatenate([[0.0], np.cumsum([draw(_float(1.0, 5.5)) for _ in range(n - 1)])])
+    k = np.array([_support_stiffness(a) for a in numbers])
+    w = k / k.sum()
+    mean = float(w @ c)
+    spread = float(np.sqrt(w @ (c - mean) ** 2))
+    bound = float(np.min(np.sqrt(w / (1 - w))))
+    cg = mean + draw(_float(-0.9, 0.9)) * bound * spread       # behind the front axle
     suspensions, axles = [], []
-    for i, xi in enumerate(x):
-        susp, axle = _axle_set(draw, values, f"a{i + 1}", "body", float(xi), None,
-                               on_body=draw(st.integers(0, 3)) == 0)
+    for i, (ci, axle) in enumerate(zip(c, numbers, strict=True)):
+        susp, table = _axle_tables(values, f"a{i + 1}", "body", float(ci - cg), axle)
         suspensions.append(susp)
-        axles.append(axle)
+        axles.append(table)
     return _description(f"truck-{n}", values, [body], [], suspensions, axles)
 
 
 @st.composite
 def tractor_semitrailers(draw, n_trailer_axles: st.SearchStrategy[int] | None = None) -> dict:
-    """A tractor on 2 axles with a fifth wheel near its drive axle; a semi-trailer on 1–3."""
+    """A tractor on 2 axles with a fifth wheel near its drive axle; a semi-trailer on 1–3.
+
+    The trailer's first axle is 0.1–0.4 b4 behind its centre of gravity (b4 behind the fifth
+    wheel; the paper truck has 0.31), so that the fifth wheel does not carry so much that the
+    rear trailer axle lifts off.
+    """
     values = _Values(draw)
     n = draw(n_trailer_axles if n_trailer_axles is not None else st.integers(1, 3))
     tractor = _body(draw, values, "tractor", "tractor")
@@ -142,26 +176,28 @@ def tractor_semitrailers(draw, n_trailer_axles: st.SearchStrategy[int] | None = 
     b2 = draw(_float(3.0, 4.5)) - b1                   # drive axle behind it
     b5 = b2 + draw(_float(-0.8, 0.1))                  # fifth wheel, near the drive axle
     b4 = draw(_float(3.0, 7.0))                        # trailer cg behind the fifth wheel
-    b3 = np.cumsum([draw(_float(0.5, 3.0))] + [draw(_float(1.0, 1.5)) for _ in range(n - 1)])
+    b3 = np.cumsum([draw(_float(0.1, 0.4)) * b4]
+                   + [draw(_float(1.0, 1.5)) for _ in range(n - 1)])
     articulation = {"body": "trailer", "on": "tractor",
                     "position_on": values("b5", b5), "position": values("b4", -b4)}
     suspensions, axles = [], []
-    for i, xi in enumerate((-b1, b2)):
-        susp, axle = _axle_set(draw, values, f"t{i + 1}", "tractor", xi, None,
-                               on_body=draw(st.integers(0, 4)) == 0)
+    for i, x in enumerate((-b1, b2)):
+        numbers = _axle_draw(draw, on_body=draw(st.integers(0, 4)) == 0)
+        susp, table = _axle_tables(values, f"t{i + 1}", "tractor", x, numbers)
         suspensions.append(susp)
-        axles.append(axle)
-    shared = None
+        axles.append(table)
+    shared = shared_numbers = None
     if n > 1 and draw(st.booleans()):
-        shared = {"k": values.declare("trailer_k", draw(_float(*SUSPENSION_STIFFNESS))),
-                  "c": values.declare("trailer_c", draw(_float(*SUSPENSION_DAMPING))),
-                  "m": values.declare("trailer_mu", draw(_float(*UNSPRUNG_RANGE))),
-                  "kt": values.declare("trailer_kt", draw(_float(*TYRE_STIFFNESS)))}
-    for i, xi in enumerate(b3):
-        susp, axle = _axle_set(draw, values, f"r{i + 1}", "trailer", float(xi), shared,
-                               on_body=shared is None and draw(st.integers(0, 4)) == 0)
+        shared_numbers = {"k": draw(_float(*SUSPENSION_STIFFNESS)),
+                          "c": draw(_float(*SUSPENSION_DAMPING)),
+                          "mu": draw(_float(*UNSPRUNG_RANGE)), "kt": draw(_float(*TYRE_STIFFNESS))}
+        shared = {key: values.declare(f"trailer_{key}", v) for key, v in shared_numbers.items()}
+    for i, x in enumerate(b3):
+        numbers = _axle_draw(draw, on_body=shared is None and draw(st.integers(0, 4)) == 0,
+                             shared=shared_numbers)
+        susp, table = _axle_tables(values, f"r{i + 1}", "trailer", float(x), numbers, shared)
         suspensions.append(susp)
-        axles.append(axle)
+        axles.append(table)
     return _description(f"artic-2-{n}", values, [tractor, trailer], [articulation],
                         suspensions, axles)
 

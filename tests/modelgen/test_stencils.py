@@ -128,3 +128,20 @@ def test_asymmetric_weights_have_no_sine_symbol():
 def test_hinged_ghost_refuses_a_beam_without_elements():
     with pytest.raises(InputError, match="n_elements = 0"):
         hinged_ghost(1, 0)
+
+
+def test_generated_stencil_module_is_current_and_exact():
+    """The committed generated/fd_stencils.py is what the generator renders now, and its float
+    weights are the nearest doubles of the exact rational weights."""
+    from pathlib import Path
+
+    from vbigen.generated import fd_stencils
+    from vbigen.modelgen.ir import stencil_irs
+    from vbigen.modelgen.render import render_stencils
+
+    committed = Path(__file__).parents[2] / "generated" / "fd_stencils.py"
+    assert committed.read_text() == render_stencils(stencil_irs()), \
+        "generated/fd_stencils.py is stale: run `vbigen generate --builtins`"
+    for (d, p), weights in fd_stencils.WEIGHTS.items():
+        assert weights == tuple(float(w) for w in central_weights(d, p))
+        assert fd_stencils.ORDER[(d, p)] == truncation_order(d, p)

@@ -29,7 +29,7 @@ from .events import Event
 from .integrators import Scheme
 
 
-def block_diagonal(blocks: list[np.ndarray], rows: int | None = None) -> np.ndarray:
+def block_diagonal(blocks: list[np.ndarray]) -> np.ndarray:
     """Stack per-vehicle matrices into one block-diagonal matrix (empty blocks allowed)."""
     shapes = [b.shape for b in blocks]
     out = np.zeros((sum(s[0] for s in shapes), sum(s[1] for s in shapes)))
@@ -70,33 +70,38 @@ class CoupledSystem:
 
     # -- vehicles, stacked -------------------------------------------------------------------
 
+    def _stacked(self, attribute: str) -> np.ndarray:
+        """One vehicle attribute of every crossing, stacked (block-diagonal for matrices)."""
+        parts = [getattr(c.vehicle, attribute) for c in self.event.crossings]
+        return block_diagonal(parts) if parts[0].ndim == 2 else np.concatenate(parts)
+
     @cached_property
     def vehicle_mass(self) -> np.ndarray:
-        return block_diagonal([c.vehicle.mass_matrix for c in self.event.crossings])
+        return self._stacked("mass_matrix")
 
     @cached_property
     def vehicle_damping(self) -> np.ndarray:
-        return block_diagonal([c.vehicle.suspension_damping for c in self.event.crossings])
+        return self._stacked("suspension_damping")
 
     @cached_property
     def vehicle_stiffness(self) -> np.ndarray:
-        return block_diagonal([c.vehicle.suspension_stiffness for c in self.event.crossings])
+        return self._stacked("suspension_stiffness")
 
     @cached_property
     def wheel_map(self) -> np.ndarray:
-        return block_diagonal([c.vehicle.wheel_map for c in self.event.crossings])
+        return self._stacked("wheel_map")
 
     @cached_property
     def tyre_stiffness(self) -> np.ndarray:
-        return np.concatenate([c.vehicle.tyre_stiffness for c in self.event.crossings])
+        return self._stacked("tyre_stiffness")
 
     @cached_property
     def tyre_damping(self) -> np.ndarray:
-        return np.concatenate([c.vehicle.tyre_damping for c in self.event.crossings])
+        return self._stacked("tyre_damping")
 
     @cached_property
     def static_loads(self) -> np.ndarray:
-        return np.concatenate([c.vehicle.static_axle_loads_n for c in self.event.crossings])
+        return self._stacked("static_axle_loads_n")
 
     @property
     def n_dofs(self) -> int:

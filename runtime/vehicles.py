@@ -60,6 +60,24 @@ def import_module_file(path: Path, name: str) -> ModuleType:
     return module
 
 
+class _Generated:
+    """A cached attribute: one generated function evaluated at the model's parameters."""
+
+    def __init__(self, doc: str, function: str | None = None):
+        self.__doc__, self.function = doc, function
+
+    def __set_name__(self, owner, name: str):
+        self.name = name
+        self.function = self.function or name
+
+    def __get__(self, model, owner=None):
+        if model is None:
+            return self
+        value = getattr(model.module, self.function)(np.array(model.parameter_values))
+        model.__dict__[self.name] = value
+        return value
+
+
 @dataclass(frozen=True)
 class VehicleModel:
     """A vehicle ready to run: matrices of eq 7 and static axle loads, in SI units."""
@@ -108,41 +126,17 @@ class VehicleModel:
     def _evaluate(self, function: str) -> np.ndarray:
         return getattr(self.module, function)(np.array(self.parameter_values))
 
-    @cached_property
-    def mass_matrix(self) -> np.ndarray:
-        return self._evaluate("mass_matrix")
-
-    @cached_property
-    def damping_matrix(self) -> np.ndarray:
-        return self._evaluate("damping_matrix")
-
-    @cached_property
-    def stiffness_matrix(self) -> np.ndarray:
-        return self._evaluate("stiffness_matrix")
-
-    @cached_property
-    def suspension_damping(self) -> np.ndarray:
-        return self._evaluate("suspension_damping")
-
-    @cached_property
-    def suspension_stiffness(self) -> np.ndarray:
-        return self._evaluate("suspension_stiffness")
-
-    @cached_property
-    def wheel_map(self) -> np.ndarray:
-        return self._evaluate("wheel_map")
-
-    @cached_property
-    def tyre_stiffness(self) -> np.ndarray:
-        return self._evaluate("tyre_stiffness")
-
-    @cached_property
-    def tyre_damping(self) -> np.ndarray:
-        return self._evaluate("tyre_damping")
-
-    @cached_property
-    def rigid_mass(self) -> np.ndarray:
-        return self._evaluate("rigid_mass")
+    mass_matrix = _Generated("M of eq 7 (kg, kg·m, kg·m²)")
+    damping_matrix = _Generated("C of eq 7 on a rigid road (N·s/m)")
+    stiffness_matrix = _Generated("K of eq 7 on a rigid road (N/m)")
+    suspension_damping = _Generated("C_s: dashpots inside the vehicle (N·s/m)")
+    suspension_stiffness = _Generated("K_s: springs inside the vehicle (N/m)")
+    wheel_map = _Generated("W: wheel displacements = W u")
+    tyre_stiffness = _Generated("Kt per axle (N/m)")
+    tyre_damping = _Generated("Ct per axle (N·s/m)")
+    rigid_mass = _Generated("mass a rigid-contact axle adds to the deck (kg)")
+    static_axle_loads_n = _Generated("static axle loads P0, front to rear (N)",
+                                     "static_axle_loads")
 
     @property
     def rigid_contact(self) -> np.ndarray:
@@ -153,10 +147,6 @@ class VehicleModel:
     def convective(self) -> np.ndarray:
         """True for rigid axles with the full convective acceleration (eq 5)."""
         return np.array([kind == "convective" for kind in self.module.AXLE_INERTIA])
-
-    @cached_property
-    def static_axle_loads_n(self) -> np.ndarray:
-        return self._evaluate("static_axle_loads")
 
     @property
     def total_weight_n(self) -> float:

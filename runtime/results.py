@@ -69,11 +69,11 @@ class Result:
         }
 
 
-def contact_losses(system: CoupledSystem, history: History) -> tuple[ContactLoss, ...]:
-    """Every interval in which a tyre force was zero."""
-    off = history.contact_force_n <= 0.0
+def contact_losses(system: CoupledSystem, t_s: np.ndarray,
+                   off: np.ndarray) -> tuple[ContactLoss, ...]:
+    """Every interval in which a tyre carried nothing; ``off`` is (n_t, n_axles) F ≤ 0."""
     losses = []
-    positions = system.event.axle_positions_m(history.t_s)
+    positions = system.event.axle_positions_m(t_s)
     for axle in range(system.n_axles):
         steps = np.flatnonzero(off[:, axle])
         if not steps.size:
@@ -84,9 +84,8 @@ def contact_losses(system: CoupledSystem, history: History) -> tuple[ContactLoss
         name = system.event.crossings[vehicle].vehicle.axles[axle - first]
         for run in np.split(steps, breaks + 1):
             a, b = run[0], run[-1]
-            losses.append(ContactLoss(vehicle + 1, name, float(history.t_s[a]),
-                                      float(history.t_s[b]), float(positions[a, axle]),
-                                      float(positions[b, axle])))
+            losses.append(ContactLoss(vehicle + 1, name, float(t_s[a]), float(t_s[b]),
+                                      float(positions[a, axle]), float(positions[b, axle])))
     return tuple(losses)
 
 
@@ -101,34 +100,64 @@ def static_moment_fields(system: CoupledSystem, t_s: np.ndarray, mask=None) -> n
     return nodal @ system.static_moment_influence.T
 
 
+@dataclass(frozen=True)
+class Peaks:
+    """What a solver found, before normalisation: maxima, where and when, and the records."""
+
+    max_moment_n_m: float
+    node: int                      # interior unknown index of the maximum
+    t_max_s: float
+    max_static_moment_n_m: float
+    max_static_moment_single_n_m: float
+    t_s: np.ndarray
+    contact_off: np.ndarray        # (n_t, n_axles) tyre force ≤ 0
+    iterations: np.ndarray         # (n_t,)
+    midspan: dict
+
+
+def assemble(system: CoupledSystem, peaks: Peaks, *, dt_rule: str, solver: str,
+             history: History | None = None) -> Result:
+    """Normalise the peaks into DAF and COP (DESIGN §1), refusing non-finite results."""
+    beam = system.beam
+    if not (np.isfinite(peaks.max_moment_n_m) and peaks.max_static_moment_n_m > 0):
+        raise ArithmeticError(f"non-finite or zero moments (max {peaks.max_moment_n_m}, "
+                              f"static {peaks.max_static_moment_n_m}): no load on the bridge?")
+    return Result(
+        daf=peaks.max_moment_n_m / peaks.max_static_moment_n_m,
+        daf_single=peaks.max_moment_n_m / peaks.max_static_moment_single_n_m,
+        cop=float(beam.node_positions_m[peaks.node] / beam.span_m), t_max_s=peaks.t_max_s,
+        max_moment_n_m=peaks.max_moment_n_m,
+        max_static_moment_n_m=peaks.max_static_moment_n_m,
+        max_static_moment_single_n_m=peaks.max_static_moment_single_n_m,
+        max_stress_pa=(float(beam.extreme_fibre_stress_pa(peaks.max_moment_n_m))
+                       if beam.section_height_m else None),
+        lost_contact=contact_losses(system, peaks.t_s, peaks.contact_off),
+        steps=len(peaks.t_s) - 1, dt_s=system.dt_s, dt_rule=dt_rule,
+        iterations_max=int(peaks.iterations.max()),
+        iterations_total=int(peaks.iterations.sum()), solver=solver, midspan=peaks.midspan,
+        history=history)
+
+
+def midspan_unknown(beam) -> int | None:
+    """The interior unknown at mid-span, when N is even (the presets are)."""
+    return beam.elements // 2 - 1 if beam.elements % 2 == 0 else None
+
+
 def evaluate(system: CoupledSystem, history: History, *, dt_rule: str, solver: str,
              keep_history: bool = False) -> Result:
-    """Reduce state histories to the quantities of DESIGN §1."""
-    beam = system.beam
-    moments = history.deflection_m @ beam.moment_matrix().T
+    """Reduce the state histories of a one-event solver to the quantities of DESIGN §1."""
+    moments = history.deflection_m @ system.beam.moment_matrix().T
     static = static_moment_fields(system, history.t_s)
     first = system.event.axle_vehicle == 0
     static_single = (static if first.all() else
                      static_moment_fields(system, history.t_s, mask=first))
     step, node = np.unravel_index(int(np.argmax(moments)), moments.shape)
-    max_moment = float(moments[step, node])
-    max_static, max_single = float(static.max()), float(static_single.max())
-    if not (np.isfinite(max_moment) and max_static > 0):
-        raise ArithmeticError(f"non-finite or zero moments (max {max_moment}, static "
-                              f"{max_static}): no load reached the bridge?")
-    mid = beam.elements // 2 - 1 if beam.elements % 2 == 0 else None
-    midspan = {}
-    if mid is not None:
-        midspan = {"t": history.t_s, "deflection": history.deflection_m[:, mid],
-                   "moment": moments[:, mid], "static_moment": static[:, mid]}
-    return Result(
-        daf=max_moment / max_static, daf_single=max_moment / max_single,
-        cop=float(beam.node_positions_m[node] / beam.span_m), t_max_s=float(history.t_s[step]),
-        max_moment_n_m=max_moment, max_static_moment_n_m=max_static,
-        max_static_moment_single_n_m=max_single,
-        max_stress_pa=(float(beam.extreme_fibre_stress_pa(max_moment))
-                       if beam.section_height_m else None),
-        lost_contact=contact_losses(system, history), steps=len(history.t_s) - 1,
-        dt_s=system.dt_s, dt_rule=dt_rule, iterations_max=int(history.iterations.max()),
-        iterations_total=int(history.iterations.sum()), solver=solver, midspan=midspan,
-        history=history if keep_history else None)
+    mid = midspan_unknown(system.beam)
+    midspan = {} if mid is None else {
+        "t": history.t_s, "deflection": history.deflection_m[:, mid],
+        "moment": moments[:, mid], "static_moment": static[:, mid]}
+    peaks = Peaks(float(moments[step, node]), int(node), float(history.t_s[step]),
+                  float(static.max()), float(static_single.max()), history.t_s,
+                  history.contact_force_n <= 0.0, history.iterations, midspan)
+    return assemble(system, peaks, dt_rule=dt_rule, solver=solver,
+                    history=history if keep_history else None)

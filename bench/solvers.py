@@ -2,8 +2,9 @@
 
     python bench/solvers.py [CASE.toml]     (default: examples/congestion-15m.toml)
 
-Prints a table of wall time per simulation, iterations and DAF for every solver that is built,
-with ratios against the hand-coded reference run in the same process.
+Prints a table of wall time per simulation, iterations and DAF for every solver, with ratios
+against the hand-coded reference run in the same process, then the batched runtime's time per
+simulation when the last vehicle's speed is swept over 119 values (1–60 m/s by 0.5) at once.
 """
 
 from __future__ import annotations
@@ -11,10 +12,12 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
+import tomllib
 from pathlib import Path
 
-from vbigen.runtime.case import METHODS, load_case
-from vbigen.runtime.simulate import simulate
+import numpy as np
+from vbigen.runtime.case import METHODS, case_from_dict, load_case
+from vbigen.runtime.simulate import simulate, simulate_many
 
 
 def main(argv: list[str]) -> None:
@@ -33,6 +36,18 @@ def main(argv: list[str]) -> None:
         print(f"{method:<12} {wall:>9.2f} {wall / baseline:>7.2f} {result.steps:>6} "
               f"{result.iterations_total:>10} {result.iterations_max:>8} {result.daf:>8.4f} "
               f"{result.daf_single:>10.4f}")
+    raw = tomllib.loads(path.read_text())
+    sweep = []
+    for speed in np.arange(1.0, 60.01, 0.5):
+        raw["vehicles"][-1]["speed"] = float(speed)
+        sweep.append(case_from_dict(raw, path.parent))
+    start = time.perf_counter()
+    results = simulate_many(sweep)
+    wall = time.perf_counter() - start
+    steps = sum(r.steps for r in results)
+    print(f"batched sweep of {len(sweep)} speeds of the last vehicle: {wall:.1f} s, "
+          f"{wall / len(sweep):.3f} s per simulation, {steps / wall:,.0f} scenario-steps/s, "
+          f"{wall / len(sweep) / baseline:.3f} of the reference's time per simulation")
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ BRIDGE_KEYS = {"span": "span_m", "E": "youngs_modulus_pa", "I": "inertia_m4",
                "moment_stencil": "moment_stencil", "section_height": "section_height_m"}
 VEHICLE_KEYS = {"model", "speed", "x0", "acceleration", "params"}
 SOLVER_KEYS = {"scheme", "dt", "steps_per_crossing", "uplift", "free_vibration", "method"}
-METHODS = ("reference", "newton")
+METHODS = ("reference", "newton", "batched")
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The one call users make: a case (file, dict or Case) in, a Result out."""
+"""The calls users make: one case in, one Result out; or many cases, batched."""
 
 from __future__ import annotations
 
@@ -10,15 +10,26 @@ from .reference import simulate_reference
 from .results import Result, evaluate
 
 
+def as_case(case: Case | dict | str | Path) -> Case:
+    """A case file path, a dict shaped like a case file, or a validated ``Case``."""
+    if isinstance(case, (str, Path)):
+        return load_case(case)
+    if isinstance(case, dict):
+        return case_from_dict(case)
+    return case
+
+
 def simulate(case: Case | dict | str | Path, *, keep_history: bool = False) -> Result:
     """Run one vehicle–bridge simulation and return DAF, COP and the rest (SI units).
 
-    ``case`` is a case file path, a dict shaped like a case file, or a validated ``Case``.
+    ``[solver] method`` picks the solver: ``reference`` (trial and error), ``newton`` (CasADi)
+    or ``batched`` (the vectorised runtime, here with a batch of one).
     """
-    if isinstance(case, (str, Path)):
-        case = load_case(case)
-    elif isinstance(case, dict):
-        case = case_from_dict(case)
+    case = as_case(case)
+    if case.method == "batched":
+        from .batched import simulate_batch
+
+        return simulate_batch([case])[0]
     system = CoupledSystem(case.beam, case.event, case.scheme, case.dt_s, case.uplift)
     if case.method == "newton":
         from .newton import simulate_newton
@@ -28,3 +39,25 @@ def simulate(case: Case | dict | str | Path, *, keep_history: bool = False) -> R
         history = simulate_reference(system)
     return evaluate(system, history, dt_rule=case.dt_rule, solver=case.method,
                     keep_history=keep_history)
+
+
+def structure_key(case: Case) -> tuple:
+    """What scenarios must share to run in one batch: mesh, scheme and vehicle models."""
+    b = case.beam
+    return (b.span_m, b.elements, b.stencil, b.moment_stencil, case.scheme,
+            tuple(c.vehicle.module.__name__ for c in case.event.crossings))
+
+
+def simulate_many(cases: list[Case | dict | str | Path]) -> list[Result]:
+    """Run many scenarios through the batched runtime, grouped by structure, in order."""
+    from .batched import simulate_batch
+
+    cases = [as_case(c) for c in cases]
+    groups: dict[tuple, list[int]] = {}
+    for i, case in enumerate(cases):
+        groups.setdefault(structure_key(case), []).append(i)
+    results: list[Result | None] = [None] * len(cases)
+    for members in groups.values():
+        for i, result in zip(members, simulate_batch([cases[i] for i in members]), strict=True):
+            results[i] = result
+    return results

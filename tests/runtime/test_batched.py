@@ -1,0 +1,100 @@
+"""The batched runtime against the hand-coded reference, scenario by scenario.
+
+Tolerance: the reference stops its trial and error when the forces change by less than 1e-10 of
+the largest static axle load; with a contraction factor of a few per cent the forces it keeps
+are within ~1e-12 of the step's fixed point, which the batched active-set solve meets exactly.
+Over a few hundred steps of a nearly undamped scheme such per-step errors add up linearly, to
+~1e-9 of the response: 1e-8 relative leaves a margin of ten and still catches any modelling
+difference (a wrong sign or a missing term moves results by percent).
+"""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from vbigen.modelgen.errors import InputError
+from vbigen.runtime.batched import simulate_batch
+from vbigen.runtime.case import case_from_dict
+from vbigen.runtime.simulate import simulate
+
+RELATIVE = 1e-8
+
+roads = st.sampled_from([
+    {"profile": "smooth"},
+    {"profile": "sine", "amplitude": 0.01, "wavelength": 5.0},
+    {"profile": "sine", "amplitude": 0.03, "wavelength": 2.0, "extent": "everywhere"},
+    {"profile": "ramp", "start": 4.0, "end": 7.0, "height": 0.02},
+])
+
+
+@st.composite
+def batches(draw):
+    """2–4 cases of one structure: same mesh, scheme and vehicle slots, all else drawn."""
+    model = draw(st.sampled_from(["sprung-mass", "quarter-car", "paper-truck"]))
+    two = draw(st.booleans())
+    elements = draw(st.sampled_from([20, 30]))
+    scheme = draw(st.sampled_from(["newmark", "wilson"]))
+    cases = []
+    for _ in range(draw(st.integers(2, 4))):
+        vehicles = [{"model": model, "speed": draw(st.floats(8.0, 35.0)),
+                     "x0": draw(st.floats(-5.0, 0.0))}]
+        if model == "sprung-mass":
+            vehicles[0]["params"] = {"damping": draw(st.sampled_from([0.0, 4e5]))}
+        if two:
+            vehicles.append({"model": model, "speed": draw(st.floats(8.0, 35.0)),
+                             "x0": draw(st.floats(-20.0, -12.0))})
+        cases.append(case_from_dict({
+            "bridge": {"preset": "paper-15", "elements": elements,
+                       "damping": draw(st.sampled_from(["mass", "modal", "none"]))},
+            "road": draw(roads),
+            "vehicles": vehicles,
+            "solver": {"scheme": scheme, "steps_per_crossing": draw(st.integers(150, 250)),
+                       "uplift": draw(st.booleans())},
+        }))
+    return cases
+
+
+def close(a, b, scale):
+    return abs(a - b) <= RELATIVE * scale
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(batches())
+def test_batched_equals_reference(cases):
+    for case, batched in zip(cases, simulate_batch(cases), strict=True):
+        reference = simulate(case)
+        scale = abs(reference.max_moment_n_m)
+        assert close(batched.max_moment_n_m, reference.max_moment_n_m, scale)
+        assert close(batched.max_static_moment_n_m, reference.max_static_moment_n_m, scale)
+        assert batched.cop == reference.cop
+        assert batched.steps == reference.steps
+        deflection = reference.midspan["deflection"]
+        assert np.allclose(batched.midspan["deflection"], deflection, rtol=0,
+                           atol=RELATIVE * abs(deflection).max())
+        assert [(c.vehicle, c.axle) for c in batched.lost_contact] == \
+               [(c.vehicle, c.axle) for c in reference.lost_contact]
+
+
+def test_contact_loss_is_found_by_both():
+    """A rough deck throws the sprung mass off the road; both solvers see the same flights."""
+    case = case_from_dict({
+        "bridge": {"preset": "paper-15", "elements": 30},
+        "road": {"profile": "sine", "amplitude": 0.03, "wavelength": 2.0},
+        "vehicles": [{"model": "sprung-mass", "speed": 25.0}],
+        "solver": {"scheme": "newmark", "steps_per_crossing": 400}})
+    reference, (batched,) = simulate(case), simulate_batch([case])
+    assert reference.lost_contact, "the case is meant to lose contact"
+    assert len(batched.lost_contact) == len(reference.lost_contact)
+    for a, b in zip(batched.lost_contact, reference.lost_contact, strict=True):
+        assert a.t_start_s == b.t_start_s and a.t_end_s == b.t_end_s
+    assert batched.iterations_max >= 2  # the contact set changed within some steps
+
+
+def test_batches_must_share_a_structure():
+    base = {"bridge": {"preset": "paper-15", "elements": 20},
+            "vehicles": [{"model": "sprung-mass", "speed": 20.0}],
+            "solver": {"steps_per_crossing": 100}}
+    other = {**base, "vehicles": [{"model": "quarter-car", "speed": 20.0}]}
+    with pytest.raises(InputError) as error:
+        simulate_batch([case_from_dict(base), case_from_dict(other)])
+    assert error.value.field == "cases[2].vehicles"

@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..generated import fd_stencils
 from ..modelgen.errors import InputError
@@ -129,14 +130,25 @@ class _Roads:
 
 
 def simulate_batch(cases: list[Case]) -> list[Result]:
-    """Run many cases of one structure together; results in the order of ``cases``."""
+    """Run many cases of one structure together; results in the order of ``cases``.
+
+    BLAS runs on one thread here: the products are small, and threaded OpenBLAS spent 8 ms
+    instead of 0.07 ms on a (16×199)·(199×199) product when the other core was busy (measured
+    on this project's 2-core machine); parallelism belongs to whole batches instead.
+    """
     if not cases:
         return []
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _simulate_batch(cases)
+
+
+def _simulate_batch(cases: list[Case]) -> list[Result]:
     _check_structure(cases)
     systems = [CoupledSystem(c.beam, c.event, c.scheme, c.dt_s, c.uplift) for c in cases]
     scheme, beam = cases[0].scheme, cases[0].beam
     st = _stack(systems)
-    S = beam.modal_shapes
+    S = np.array(beam.modal_shapes)  # a writeable copy: NumPy's matmul is ~10x slower on
+                                     # read-only operands (no BLAS), measured in bench/
     roads = _Roads(systems)
     B, A, d = st.P0.shape[0], st.P0.shape[1], st.M.shape[1]
     beta, gamma, h = scheme.beta, scheme.gamma, st.h
@@ -152,8 +164,9 @@ def simulate_batch(cases: list[Case]) -> list[Result]:
         v = st.speed0 + st.accel * t
         i, wl, wr = beam.point_weights(x)
         _, sl, sr = beam.point_slope_weights(x)
-        psi = wl[..., None] * S[i] + wr[..., None] * S[i + 1]                  # (B, A, n)
-        dpsi = sl[..., None] * S[i] + sr[..., None] * S[i + 1]
+        left, right = S[i], S[i + 1]                                            # (B, A, n)
+        psi = wl[..., None] * left + wr[..., None] * right
+        dpsi = sl[..., None] * left + sr[..., None] * right
         r, r_slope = roads(x)
         return x, v, psi, dpsi, r, r_slope
 
@@ -270,11 +283,10 @@ class _Recorder:
         st = self.st
         live = step <= st.steps
         psi = k[2]
-        moments = (q * st.m) @ self.S.T
         static_q = -np.einsum("ban,ba->bn", psi, st.P0) / (self.dx * st.k)
         single_q = -np.einsum("ban,ba->bn", psi, st.P0 * st.single) / (self.dx * st.k)
-        static = (static_q * st.m) @ self.S.T
-        single = (single_q * st.m) @ self.S.T
+        moments, static, single = np.split(
+            (np.concatenate([q, static_q, single_q]) * np.tile(st.m, (3, 1))) @ self.S.T, 3)
         node = np.argmax(moments, axis=1)
         peak = moments[np.arange(len(node)), node]
         better = live & (peak > self.best)

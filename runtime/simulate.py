@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from threadpoolctl import threadpool_limits
+
 from .case import Case, case_from_dict, load_case
 from .coupling import CoupledSystem
 from .reference import simulate_reference
@@ -26,6 +28,11 @@ def simulate(case: Case | dict | str | Path, *, keep_history: bool = False) -> R
     or ``batched`` (the vectorised runtime, here with a batch of one).
     """
     case = as_case(case)
+    with threadpool_limits(limits=1, user_api="blas"):  # small products: see batched.py
+        return _simulate(case, keep_history)
+
+
+def _simulate(case: Case, keep_history: bool) -> Result:
     if case.method == "batched":
         from .batched import simulate_batch
 

@@ -1,26 +1,26 @@
 """Batched solver: many scenarios of one structure advanced together, vectorised with NumPy.
 
 The scenarios share the beam's mesh (span, elements, stencils), the scheme and the vehicle
-models (one generated module per vehicle slot); they may differ in beam stiffness, mass and
-damping, vehicle parameters, speeds, positions, accelerations, road profiles, uplift and Δt.
+models slot by slot; they may differ in beam stiffness, mass and damping, vehicle parameters,
+speeds, positions, accelerations, road profiles, uplift and Δt.
 
-It uses the structure of the problem rather than dense algebra:
+The step itself is emitted code: ``templates/batched.py.j2`` rendered for the structure (the
+DOFs and axles of each vehicle slot) into ``vbigen.generated.batched_*`` or the cache. It uses
+the structure of the problem rather than dense algebra: the hinged FD beam is diagonal in the
+discrete sine basis (DESIGN §3), so no beam matrix is factorised and the moment field is
+S (m_j q_j) with m_j the moment stencil's eigenvalues; each step has a few contact points, so
+the tyre forces solve an (axles × axles) system per scenario, exactly, by an active set. The
+vehicle matrices come from the vehicles' generated modules evaluated on the whole batch of
+parameter sets at once. With all N−1 modes it is the reference solver's discrete model.
 
-- the hinged FD beam is diagonal in the discrete sine basis y = S q (DESIGN §3), so its Newmark
-  step is one division per mode, and the moment field is S (m_j q_j) with m_j the moment
-  stencil's own eigenvalues — no beam matrix is ever factorised;
-- each step has only a few contact points: the deck's response under axle i to the force of
-  axle k is the modal sum G_ik = βh²/Δx Σ_j ψ_ij ψ_kj / e_j, and the vehicle's is a constant
-  per-scenario matrix, so the tyre forces solve a small (axles × axles) system per scenario;
-- the no-uplift rule F ≥ 0 is met by a primal active-set iteration on that small system (the
-  semi-smooth Newton method on max(0, ·), exact once the contact set stops changing).
-
-With all N−1 modes it is the same discrete model as the reference solver, to round-off.
+This module prepares the inputs, asks the beam and the roads where the axles are, and records.
 """
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -33,13 +33,26 @@ from .coupling import CoupledSystem
 from .integrators import time_axis
 from .reference import ConvergenceError, describe_axle
 from .results import Peaks, Result, assemble, midspan_unknown
+from .vehicles import cached_module
 
-MAX_ACTIVE_SET_ITERATIONS = 30
+
+def step_module(slots: tuple[tuple[int, int], ...]) -> ModuleType:
+    """The emitted batched step for vehicle slots of (DOFs, axles): committed or cached."""
+    from ..modelgen.render import batched_module_name, generator_version, render_batched
+
+    name = batched_module_name(slots)
+    try:
+        module = importlib.import_module(f"vbigen.generated.{name}")
+        if module.GENERATOR == generator_version():
+            return module
+    except ModuleNotFoundError:
+        pass
+    return cached_module(f"{name}_{generator_version()}", lambda: render_batched(slots))
 
 
 @dataclass(frozen=True)
 class _Stack:
-    """Per-scenario constants, stacked along a leading batch axis."""
+    """Per-scenario constants, stacked along a leading batch axis (SI units)."""
 
     mu: np.ndarray          # (B, 1) kg/m
     k: np.ndarray           # (B, n) modal stiffness
@@ -56,10 +69,7 @@ class _Stack:
     kt: np.ndarray          # (B, A)
     ct: np.ndarray          # (B, A)
     single: np.ndarray      # (A,) axles of the first vehicle
-    M: np.ndarray           # (B, d, d) vehicle blocks
-    Cs: np.ndarray
-    Ks: np.ndarray
-    W: np.ndarray           # (B, A, d)
+    vehicles: list          # per slot: (M, C_s, K_s, W), each with the batch axis first
     uplift: np.ndarray      # (B, 1) bool
 
 
@@ -89,8 +99,21 @@ def _stack(systems: list[CoupledSystem]) -> _Stack:
     def rows(f):
         return np.stack([f(s) for s in systems])
 
-    crossings = [s.event.crossings for s in systems]
-    per_axle = [s.event.axle_vehicle for s in systems]
+    def per_axle(attribute):
+        return rows(lambda s: [getattr(s.event.crossings[v], attribute)
+                               for v in s.event.axle_vehicle])
+
+    vehicles, loads, kt, ct = [], [], [], []
+    for slot in range(len(systems[0].event.crossings)):
+        models = [s.event.crossings[slot].vehicle for s in systems]
+        module = models[0].module
+        params = np.array([m.parameter_values for m in models])     # (B, n_params)
+        vehicles.append(tuple(getattr(module, f)(params) for f in
+                              ("mass_matrix", "suspension_damping", "suspension_stiffness",
+                               "wheel_map")))
+        loads.append(module.static_axle_loads(params))
+        kt.append(module.tyre_stiffness(params))
+        ct.append(module.tyre_damping(params))
     return _Stack(
         mu=rows(lambda s: [s.beam.mass_per_length_kg_m]),
         k=rows(lambda s: s.beam.modal_stiffness_n_per_m2),
@@ -98,18 +121,11 @@ def _stack(systems: list[CoupledSystem]) -> _Stack:
         m=rows(lambda s: s.beam.flexural_rigidity_n_m2 / s.beam.dx_m ** 2 * d2),
         h=rows(lambda s: [s.h_s]), dt=rows(lambda s: [s.dt_s]),
         steps=np.array([len(time_axis(s.event.duration_s, s.dt_s)) - 1 for s in systems]),
-        front0=np.stack([[c[v].x0_m for v in a] for c, a in zip(crossings, per_axle,
-                                                                   strict=True)]),
-        speed0=np.stack([[c[v].speed_m_s for v in a] for c, a in zip(crossings, per_axle,
-                                                                     strict=True)]),
-        accel=np.stack([[c[v].acceleration_m_s2 for v in a] for c, a in zip(crossings, per_axle,
-                                                                            strict=True)]),
-        offset=rows(lambda s: s.event.axle_offsets_m), P0=rows(lambda s: s.static_loads),
-        kt=rows(lambda s: s.tyre_stiffness), ct=rows(lambda s: s.tyre_damping),
-        single=systems[0].event.axle_vehicle == 0,
-        M=rows(lambda s: s.vehicle_mass), Cs=rows(lambda s: s.vehicle_damping),
-        Ks=rows(lambda s: s.vehicle_stiffness), W=rows(lambda s: s.wheel_map),
-        uplift=np.array([[s.uplift] for s in systems]),
+        front0=per_axle("x0_m"), speed0=per_axle("speed_m_s"),
+        accel=per_axle("acceleration_m_s2"), offset=rows(lambda s: s.event.axle_offsets_m),
+        P0=np.concatenate(loads, axis=1), kt=np.concatenate(kt, axis=1),
+        ct=np.concatenate(ct, axis=1), single=systems[0].event.axle_vehicle == 0,
+        vehicles=vehicles, uplift=np.array([[s.uplift] for s in systems]),
     )
 
 
@@ -147,121 +163,58 @@ def _simulate_batch(cases: list[Case]) -> list[Result]:
     systems = [CoupledSystem(c.beam, c.event, c.scheme, c.dt_s, c.uplift) for c in cases]
     scheme, beam = cases[0].scheme, cases[0].beam
     st = _stack(systems)
-    S = np.array(beam.modal_shapes)  # a writeable copy: NumPy's matmul is ~10x slower on
-                                     # read-only operands (no BLAS), measured in bench/
+    emitted = step_module(tuple((c.vehicle.mass_matrix.shape[0], len(c.vehicle.axles))
+                                for c in cases[0].event.crossings))
+    S = np.array(beam.modal_shapes)  # writeable: NumPy's matmul skips BLAS on read-only arrays
     roads = _Roads(systems)
-    B, A, d = st.P0.shape[0], st.P0.shape[1], st.M.shape[1]
-    beta, gamma, h = scheme.beta, scheme.gamma, st.h
-    dx = beam.dx_m
-    effective = st.mu + gamma * h * st.c + beta * h * h * st.k              # e_j (B, n)
-    vehicle_inverse = (np.linalg.inv(st.M + gamma * h[..., None] * st.Cs
-                                     + beta * (h * h)[..., None] * st.Ks) if d else st.M)
-    WA = st.W @ vehicle_inverse if d else np.zeros((B, A, 0))                 # (B, A, d)
-    vehicle_flex = WA @ np.swapaxes(st.W, 1, 2)                                # W A⁻¹ Wᵀ
+    B, n = st.P0.shape[0], beam.elements - 1
+    prepared = emitted.prepare(scheme.beta, scheme.gamma, st.h, st.mu, st.c, st.k, st.vehicles)
 
-    def kinematics(t):                                                         # t (B, 1)
+    def kinematics(t):
+        """ψ, ψ' (modal load and slope vectors), v, r, r' of every axle at times t (B, 1)."""
         x = st.front0 + st.speed0 * t + 0.5 * st.accel * t * t - st.offset
-        v = st.speed0 + st.accel * t
         i, wl, wr = beam.point_weights(x)
         _, sl, sr = beam.point_slope_weights(x)
-        left, right = S[i], S[i + 1]                                            # (B, A, n)
-        psi = wl[..., None] * left + wr[..., None] * right
-        dpsi = sl[..., None] * left + sr[..., None] * right
+        left, right = S[i], S[i + 1]                                           # (B, A, n)
         r, r_slope = roads(x)
-        return x, v, psi, dpsi, r, r_slope
+        return (wl[..., None] * left + wr[..., None] * right,
+                sl[..., None] * left + sr[..., None] * right,
+                st.speed0 + st.accel * t, r, r_slope), x
 
-    def tyre_forces(q, qv, u, uv, k):
-        x, v, psi, dpsi, r, r_slope = k
-        compression = r + np.einsum("ban,bn->ba", psi, q) - np.einsum("bad,bd->ba", st.W, u)
-        rate = (v * (r_slope + np.einsum("ban,bn->ba", dpsi, q))
-                + np.einsum("ban,bn->ba", psi, qv) - np.einsum("bad,bd->ba", st.W, uv))
-        force = st.P0 + st.kt * compression + st.ct * rate
-        return np.where(st.uplift, np.maximum(force, 0.0), force)
+    def forces_now(state, k):
+        q, qv, _, us, uvs, _ = state
+        return emitted.tyre_forces(st.P0, st.kt, st.ct, st.uplift, k, q, qv,
+                                   emitted.wheel_motion(st.vehicles, us),
+                                   emitted.wheel_motion(st.vehicles, uvs))
 
     # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
-    n = beam.elements - 1
-    q, qv = np.zeros((B, n)), np.zeros((B, n))
-    u, uv = np.zeros((B, d)), np.zeros((B, d))
-    k0 = kinematics(np.zeros((B, 1)))
-    forces = tyre_forces(q, qv, u, uv, k0)
-    qa = -np.einsum("ban,ba->bn", k0[2], forces) / (dx * st.mu)
-    ua = (np.linalg.solve(st.M, np.einsum("bad,ba->bd", st.W, forces - st.P0)[..., None])[..., 0]
-          if d else u)
-
+    zeros = [np.zeros((B, v[0].shape[1])) for v in st.vehicles]
+    state = (np.zeros((B, n)), np.zeros((B, n)), None, zeros, [z.copy() for z in zeros], None)
+    k0, _ = kinematics(np.zeros((B, 1)))
+    forces = forces_now(state, k0)
+    qa, uas = emitted.initial_accelerations(beam.dx_m, st.mu, st.P0, st.vehicles, k0, forces)
+    state = (*state[:2], qa, *state[3:5], uas)
     steps = int(st.steps.max())
-    record = _Recorder(st, S, beam, B, A, steps)
-    record(0, np.zeros((B, 1)), q, forces, k0, np.zeros(B, int))
+    record = _Recorder(st, S, beam, B, st.P0.shape[1], steps)
+    record(0, np.zeros((B, 1)), state[0], forces, k0, np.zeros(B, int))
+    theta_beta_gamma = (scheme.theta, scheme.beta, scheme.gamma)
     for step in range(1, steps + 1):
-        t_prev = (step - 1) * st.dt
-        k = kinematics(t_prev + h)
-        x, v, psi, dpsi, r, r_slope = k
-        q_p, qv_p = scheme.predict(q, qv, qa, h)
-        u_p, uv_p = scheme.predict(u, uv, ua, h)
-        qa_free = (-st.c * qv_p - st.k * q_p) / effective
-        ua_free = (np.einsum("bij,bj->bi", vehicle_inverse, -np.einsum("bij,bj->bi", st.Cs, uv_p)
-                             - np.einsum("bij,bj->bi", st.Ks, u_p)) if d else u_p)
-        # the state under the axles for F = 0, and its linear response to the forces
-        q0, qv0 = scheme.correct(q_p, qv_p, qa_free, h)
-        u0, uv0 = scheme.correct(u_p, uv_p, ua_free, h)
-        deck = np.einsum("ban,bkn->bak", psi / effective[:, None, :], psi) / dx  # (B, A, A)
-        deck_slope = np.einsum("ban,bkn->bak", dpsi / effective[:, None, :], psi) / dx
-        compression0 = (r + np.einsum("ban,bn->ba", psi, q0)
-                        - np.einsum("bad,bd->ba", st.W, u0))
-        rate0 = (v * (r_slope + np.einsum("ban,bn->ba", dpsi, q0))
-                 + np.einsum("ban,bn->ba", psi, qv0) - np.einsum("bad,bd->ba", st.W, uv0))
-        # Δ = Δ0 − βh² G F − βh² H (F − P0),  Δ̇ = Δ̇0 − v βh² G' F − γh G F − γh H (F − P0):
-        # F = P0 + kt Δ + ct Δ̇ is linear in F on the set of axles in contact
-        bh2, gh = beta * h[..., None] * h[..., None], gamma * h[..., None]
-        flexibility = deck + vehicle_flex
-        response = (st.kt[..., None] * bh2 * flexibility
-                    + st.ct[..., None] * (bh2 * v[..., None] * deck_slope + gh * flexibility))
-        rhs = (st.P0 + st.kt * compression0 + st.ct * rate0
-               + np.einsum("bak,bk->ba", (st.kt[..., None] * bh2 + st.ct[..., None] * gh)
-                           * vehicle_flex, st.P0))
-        forces, iterations = _contact_solve(response, rhs, st.uplift, forces > 0)
-        if iterations.max() > MAX_ACTIVE_SET_ITERATIONS:
+        t_theta = (step - 1) * st.dt + st.h
+        k, x = kinematics(t_theta)
+        state, forces, iterations = emitted.step(
+            theta_beta_gamma, st.h, st.dt, beam.dx_m, st.c, st.k, st.P0, st.kt, st.ct,
+            st.uplift, st.vehicles, prepared, state, k, forces > 0)
+        if iterations.max() > emitted.MAX_ACTIVE_SET_ITERATIONS:
             b = int(np.argmax(iterations))
+            axle = int(np.argmax(forces[b] <= 0))
             raise ConvergenceError(
-                f"the contact set did not settle at t = {float(t_prev[b, 0] + h[b, 0]):.6g} s "
-                f"in scenario {b + 1}: it kept changing after {MAX_ACTIVE_SET_ITERATIONS} "
-                f"iterations ({describe_axle(systems[b], int(np.argmax(forces[b] <= 0)))})")
-        qa_t = qa_free - np.einsum("ban,ba->bn", psi, forces) / (dx * effective)
-        ua_t = ua_free + np.einsum("bad,ba->bd", WA, forces - st.P0) if d else u_p
-        q, qv, qa = scheme.advance(q, qv, qa, qa_t, st.dt)
-        if d:
-            u, uv, ua = scheme.advance(u, uv, ua, ua_t, st.dt)
-        k1 = kinematics(step * st.dt)
-        record(step, step * st.dt, q, tyre_forces(q, qv, u, uv, k1), k1, iterations)
+                f"the contact set did not settle at t = {float(t_theta[b, 0]):.6g} s in "
+                f"scenario {b + 1} ({describe_axle(systems[b], axle)}, x = {x[b, axle]:.4g} m):"
+                f" it kept changing after {emitted.MAX_ACTIVE_SET_ITERATIONS} iterations")
+        k1, _ = kinematics(step * st.dt)
+        record(step, step * st.dt, state[0], forces_now(state, k1), k1, iterations)
     return [assemble(system, record.peaks(b, system), dt_rule=case.dt_rule, solver="batched")
             for b, (system, case) in enumerate(zip(systems, cases, strict=True))]
-
-
-def _contact_solve(response, rhs, uplift, active):
-    """Solve F = rhs − R F on the axles in contact, F = 0 on the others (primal active set).
-
-    Without uplift every axle is in contact and one solve suffices. With it, the set of axles in
-    contact is updated from the trial forces until it stops changing: the semi-smooth Newton
-    iteration for F = max(0, rhs − R F), which ends exactly. Returns forces and iterations.
-    """
-    B, A = rhs.shape
-    eye = np.eye(A)
-    active = np.where(uplift, active, True)
-    iterations = np.zeros(B, int)
-    pending = np.ones(B, bool)
-    forces = np.zeros_like(rhs)
-    while pending.any():
-        b = np.flatnonzero(pending)
-        a = active[b]
-        system = np.where(a[:, :, None], eye + response[b], eye)
-        trial = np.linalg.solve(system, np.where(a, rhs[b], 0.0)[..., None])[..., 0]
-        linear = rhs[b] - np.einsum("bak,bk->ba", response[b], trial)
-        new = np.where(uplift[b], np.where(a, trial > 0, linear > 0), True)
-        forces[b] = trial
-        iterations[b] += 1
-        settled = (new == a).all(axis=1) | (iterations[b] > MAX_ACTIVE_SET_ITERATIONS)
-        active[b] = new
-        pending[b] = ~settled
-    return forces, iterations
 
 
 class _Recorder:
@@ -282,7 +235,7 @@ class _Recorder:
     def __call__(self, step, t, q, forces, k, iterations):
         st = self.st
         live = step <= st.steps
-        psi = k[2]
+        psi = k[0]
         static_q = -np.einsum("ban,ba->bn", psi, st.P0) / (self.dx * st.k)
         single_q = -np.einsum("ban,ba->bn", psi, st.P0 * st.single) / (self.dx * st.k)
         moments, static, single = np.split(

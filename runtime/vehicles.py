@@ -1,8 +1,9 @@
 """Vehicle models at run time: a generated NumPy module plus one set of parameter values.
 
 Built-in models use the modules committed in ``vbigen.generated``; a description file is
-derived, rendered and cached by its structure hash (``$VBIGEN_CACHE``, default
-``~/.cache/vbigen``), so a file is regenerated only when its structure changes.
+derived, rendered and cached by its structure hash and the generator version
+(``$VBIGEN_CACHE``, default ``~/.cache/vbigen``), so a file is regenerated only when its
+structure or the generator changes.
 """
 
 from __future__ import annotations
@@ -36,15 +37,20 @@ def generated_module(description: VehicleDescription) -> ModuleType:
         return importlib.import_module(f"vbigen.generated.{module_name(description.name)}")
     from ..modelgen.ir import to_ir
     from ..modelgen.mechanics import derive
-    from ..modelgen.render import render_vehicle
+    from ..modelgen.render import generator_version, render_vehicle
 
     ir = to_ir(derive(description))
-    stem = f"{module_name(ir.name)}_{ir.structure_hash}"
+    return cached_module(f"{module_name(ir.name)}_{ir.structure_hash}_{generator_version()}",
+                         lambda: render_vehicle(ir))
+
+
+def cached_module(stem: str, render) -> ModuleType:
+    """Import ``stem`` from the cache directory, rendering it first (atomically) if absent."""
     path = cache_directory() / f"{stem}.py"
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
         partial = path.with_suffix(f".{os.getpid()}.tmp")
-        partial.write_text(render_vehicle(ir))
+        partial.write_text(render())
         partial.replace(path)
     return import_module_file(path, f"vbigen_cache.{stem}")
 

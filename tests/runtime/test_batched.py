@@ -98,3 +98,17 @@ def test_batches_must_share_a_structure():
     with pytest.raises(InputError) as error:
         simulate_batch([case_from_dict(base), case_from_dict(other)])
     assert error.value.field == "cases[2].vehicles"
+
+
+def test_committed_batched_steps_are_current():
+    """Regenerating the committed batched steps changes nothing."""
+    from pathlib import Path
+
+    from vbigen.modelgen.render import batched_module_name, render_batched
+    from vbigen.runtime.cli import BUILTIN_BATCHED
+
+    folder = Path(__file__).parents[2] / "generated"
+    for slots in BUILTIN_BATCHED:
+        path = folder / f"{batched_module_name(slots)}.py"
+        assert path.read_text() == render_batched(slots), \
+            f"{path.name} is stale: run `vbigen generate --builtins`"

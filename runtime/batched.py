@@ -8,8 +8,9 @@ The step itself is emitted code: ``templates/batched.py.j2`` rendered for the st
 DOFs and axles of each vehicle slot) into ``vbigen.generated.batched_*`` or the cache. It uses
 the structure of the problem rather than dense algebra: the hinged FD beam is diagonal in the
 discrete sine basis (DESIGN §3), so no beam matrix is factorised and the moment field is
-S (m_j q_j) with m_j the moment stencil's eigenvalues; each step has a few contact points, so
-the tyre forces solve an (axles × axles) system per scenario, exactly, by an active set. The
+S (m_j q_j), one fast sine transform, with m_j the moment stencil's eigenvalues; each step
+has a few contact points, so the tyre forces solve an (axles × axles) system per scenario,
+exactly, by an active set. The
 vehicle matrices come from the vehicles' generated modules evaluated on the whole batch of
 parameter sets at once. With all N−1 modes it is the reference solver's discrete model.
 
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 from types import ModuleType
 
 import numpy as np
+import scipy.fft
 from threadpoolctl import threadpool_limits
 
 from ..generated import fd_stencils
@@ -238,8 +240,10 @@ class _Recorder:
         psi = k[0]
         static_q = -np.einsum("ban,ba->bn", psi, st.P0) / (self.dx * st.k)
         single_q = -np.einsum("ban,ba->bn", psi, st.P0 * st.single) / (self.dx * st.k)
-        moments, static, single = np.split(
-            (np.concatenate([q, static_q, single_q]) * np.tile(st.m, (3, 1))) @ self.S.T, 3)
+        # S is the orthonormal DST-I: the three moment fields in O(n log n) each
+        moments, static, single = np.split(scipy.fft.dst(
+            np.concatenate([q, static_q, single_q]) * np.tile(st.m, (3, 1)), type=1,
+            norm="ortho", axis=1), 3)
         node = np.argmax(moments, axis=1)
         peak = moments[np.arange(len(node)), node]
         better = live & (peak > self.best)

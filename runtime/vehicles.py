@@ -13,7 +13,7 @@ import importlib.util
 import os
 import sys
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 from types import ModuleType
 
@@ -196,7 +196,17 @@ def load_vehicle(model: str | Path, params: dict | None = None,
     if str(model) not in builtin_names() and not str(model).endswith(".toml"):
         raise InputError(field, str(model),
                          f"a built-in model {builtin_names()} or a path to a .toml description")
+    overrides = tuple(sorted((params or {}).items(), key=lambda kv: str(kv[0])))
+    try:
+        return _load(str(model), overrides, field)
+    except TypeError:  # an unhashable override value: validate it the long way
+        return _load.__wrapped__(str(model), overrides, field)
+
+
+@lru_cache(maxsize=256)
+def _load(model: str, overrides: tuple, field: str) -> VehicleModel:
+    """Vehicles are immutable, so a study's thousands of cases share one per parameter set."""
     description = load_description(model)
     defaults = (*description.parameters.values(), STANDARD_GRAVITY_M_S2)
     vehicle = VehicleModel(description, generated_module(description), defaults)
-    return vehicle.with_parameters(params, f"{field}.params") if params else vehicle
+    return vehicle.with_parameters(dict(overrides), f"{field}.params") if overrides else vehicle

@@ -50,12 +50,13 @@ def beam_from_table(table: dict) -> Beam:
     if "preset" in table:
         if table["preset"] not in PRESETS:
             raise InputError("bridge.preset", table["preset"], f"one of {sorted(PRESETS)}")
-        return beam_from_preset(table["preset"], **fields)
-    for key in ("span", "E", "I", "mass"):
-        if key not in table:
-            raise InputError(f"bridge.{key}", None, "a value (or give bridge.preset)")
+    else:
+        for key in ("span", "E", "I", "mass"):
+            if key not in table:
+                raise InputError(f"bridge.{key}", None, "a value (or give bridge.preset)")
     try:
-        return Beam(**fields)
+        return beam_from_preset(table["preset"], **fields) if "preset" in table \
+            else Beam(**fields)
     except InputError as error:  # name the case file's key, not the dataclass field
         key = next((k for k, f in BRIDGE_KEYS.items() if f == error.field), error.field)
         raise InputError(f"bridge.{key}", error.value, error.valid) from error
@@ -70,7 +71,8 @@ def crossing_from_table(i: int, table: dict, base: Path) -> Crossing:
     params = table.get("params", {})
     if not isinstance(params, dict):
         raise InputError(f"{where}.params", params, "a table of parameter = value")
-    vehicle = load_vehicle(model, params, field=f"{where}.model")
+    vehicle = load_vehicle(model, field=f"{where}.model").with_parameters(params,
+                                                                         f"{where}.params")
     return Crossing(vehicle, table["speed"], table.get("x0", 0.0), table.get("acceleration", 0.0))
 
 

@@ -99,14 +99,15 @@ def choose_time_step(*, dt_s, steps_per_crossing, crossing_times_s, max_speed_m_
         rule = ("auto: 7.5 mm travel per step" if by_travel <= by_period else
                 f"auto: {AUTO_STEPS_PER_PERIOD} steps per {highest_vehicle_hz:.2f} Hz period")
         field = "solver.dt"
-    limit = min(element_m / max_speed_m_s,
-                1 / (4 * highest_vehicle_hz) if highest_vehicle_hz > 0 else math.inf)
-    if dt > limit:
+    by_element = element_m / max_speed_m_s
+    by_mode = 1 / (4 * highest_vehicle_hz) if highest_vehicle_hz > 0 else math.inf
+    if dt > min(by_element, by_mode):
+        reason = (f"the fastest axle may cross at most one {element_m:.3g} m element per step"
+                  if by_element <= by_mode else
+                  f"the {highest_vehicle_hz:.2f} Hz vehicle mode needs 4 steps a period")
         raise InputError(field, dt_s if dt_s is not None else steps_per_crossing,
-                         f"a step Δt ≤ {limit:.3g} s that resolves the model (the fastest axle "
-                         f"may cross at most one {element_m:.3g} m element per step and the "
-                         f"{highest_vehicle_hz:.2f} Hz vehicle mode needs 4 steps a period); "
-                         f"this gives Δt = {dt:.3g} s")
+                         f"a step Δt ≤ {min(by_element, by_mode):.3g} s that resolves the model "
+                         f"({reason}); this gives Δt = {dt:.3g} s")
     return dt, rule
 
 

@@ -187,7 +187,10 @@ class VehicleModel:
                                  f"a parameter of {self.name}: {sorted(values)}")
             values[key] = require_number(f"{field}.{key}", value,
                                          low=0 if key == "g" else None, low_open=key == "g")
-        return VehicleModel(self.description, self.module, tuple(values.values()))
+        try:
+            return VehicleModel(self.description, self.module, tuple(values.values()))
+        except InputError as error:  # name the case key and the overrides that did it
+            raise InputError(field, dict(overrides), error.valid) from error
 
 
 def load_vehicle(model: str | Path, params: dict | None = None,
@@ -196,17 +199,13 @@ def load_vehicle(model: str | Path, params: dict | None = None,
     if str(model) not in builtin_names() and not str(model).endswith(".toml"):
         raise InputError(field, str(model),
                          f"a built-in model {builtin_names()} or a path to a .toml description")
-    overrides = tuple(sorted((params or {}).items(), key=lambda kv: str(kv[0])))
-    try:
-        return _load(str(model), overrides, field)
-    except TypeError:  # an unhashable override value: validate it the long way
-        return _load.__wrapped__(str(model), overrides, field)
+    vehicle = _load(str(model))
+    return vehicle.with_parameters(params, f"{field}.params") if params else vehicle
 
 
-@lru_cache(maxsize=256)
-def _load(model: str, overrides: tuple, field: str) -> VehicleModel:
-    """Vehicles are immutable, so a study's thousands of cases share one per parameter set."""
+@lru_cache(maxsize=64)
+def _load(model: str) -> VehicleModel:
+    """Vehicles are immutable, so a study's thousands of cases share one per model."""
     description = load_description(model)
     defaults = (*description.parameters.values(), STANDARD_GRAVITY_M_S2)
-    vehicle = VehicleModel(description, generated_module(description), defaults)
-    return vehicle.with_parameters(dict(overrides), f"{field}.params") if overrides else vehicle
+    return VehicleModel(description, generated_module(description), defaults)

@@ -187,8 +187,3 @@ class CoupledSystem:
         """Sagging moment at every interior node per unit nodal load: D2·K_b⁻¹ (m)."""
         return self.beam.moment_matrix() @ scipy.linalg.cho_solve(
             scipy.linalg.cho_factor(self.beam_stiffness), np.eye(self.beam.elements - 1))
-
-    def static_moments(self, weights, mask=None) -> np.ndarray:
-        """Quasi-static moment field (N·m) of the static axle loads at their positions."""
-        loads = self.static_loads if mask is None else np.where(mask, self.static_loads, 0.0)
-        return self.static_moment_influence @ self.beam_load(loads, weights)

@@ -108,6 +108,3 @@ class Event:
         speeds = np.stack([np.broadcast_to(c.speed_at_m_s(t), t.shape)
                            for c in self.crossings], axis=-1)
         return speeds[..., self.axle_vehicle]
-
-    def axle_accelerations_m_s2(self) -> np.ndarray:
-        return np.array([self.crossings[i].acceleration_m_s2 for i in self.axle_vehicle])

@@ -14,14 +14,15 @@ from sympy.printing.numpy import NumPyPrinter
 from .ir import MATRICES, VECTORS, ModelIR, StencilIR, stencils_hash
 
 TEMPLATES = files("vbigen.templates")
+#: The templates this generator renders (sorted): their text is part of the generator version.
+TEMPLATE_NAMES = ("batched.py.j2", "stencils.py.j2", "vehicle.py.j2")
 
 
 def generator_version() -> str:
     """Content hash of the emission path (templates and this printer), never a timestamp."""
     digest = hashlib.sha256()
-    for path in sorted(TEMPLATES.iterdir(), key=lambda p: p.name):
-        if path.name.endswith(".j2"):
-            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    for name in TEMPLATE_NAMES:
+        digest.update(name.encode() + b"\0" + TEMPLATES.joinpath(name).read_bytes())
     digest.update(Path(__file__).read_bytes())
     return digest.hexdigest()[:16]
 

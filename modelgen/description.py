@@ -26,6 +26,7 @@ the body a point belongs to.
 
 from __future__ import annotations
 
+import keyword
 import re
 import tomllib
 from dataclasses import dataclass
@@ -38,6 +39,8 @@ from .errors import InputError, require_keys, require_number
 
 NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 INERTIA_KINDS = ("none", "vertical", "convective")
+#: Names the functions of a generated module use besides the parameters (templates/vehicle.py.j2).
+RESERVED = frozenset({"p", "out", "numpy", "float"})
 
 TOP_KEYS = {"name", "summary", "parameters", "bodies", "articulations", "suspensions", "axles"}
 BODY_KEYS = {"name", "mass", "pitch_inertia"}
@@ -109,7 +112,7 @@ class _Reader:
     def __init__(self, raw_parameters: dict):
         self.parameters: dict[str, float] = {}
         for name, value in raw_parameters.items():
-            self._check_name(f"parameters.{name}", name)
+            self._check_parameter_name(f"parameters.{name}", name)
             self.parameters[name] = require_number(f"parameters.{name}", value)
         self.symbols = {n: sympy.Symbol(n, real=True) for n in self.parameters}
 
@@ -118,6 +121,15 @@ class _Reader:
         if not isinstance(name, str) or not NAME.match(name) or name == "g":
             raise InputError(field, name, "a name of letters, digits and _ starting with a "
                                           "letter (and not 'g', kept for gravity)")
+        return name
+
+    @classmethod
+    def _check_parameter_name(cls, field: str, name: object) -> str:
+        """A parameter becomes a local variable of the generated functions."""
+        cls._check_name(field, name)
+        if keyword.iskeyword(name) or name in RESERVED:
+            raise InputError(field, name, "a name that is not a Python keyword nor one of the "
+                                          f"names the generated module uses {sorted(RESERVED)}")
         return name
 
     def field(self, where: str, table: dict, key: str, owner: str, *, low=None,
@@ -133,12 +145,18 @@ class _Reader:
             except (sympy.SympifyError, SyntaxError, TypeError) as error:
                 raise InputError(field, value, "a number or an expression in the declared "
                                                f"parameters {sorted(self.parameters)}") from error
-            unknown = {str(s) for s in expr.free_symbols} - set(self.parameters)
-            if unknown or not isinstance(expr, sympy.Expr):
+            unknown = ({str(s) for s in expr.free_symbols} - set(self.parameters)
+                       if isinstance(expr, sympy.Expr) else {value})
+            if unknown:
                 raise InputError(field, value, "an expression in the declared parameters "
                                                f"{sorted(self.parameters)} (unknown: "
                                                f"{sorted(unknown)})")
-            number = float(expr.subs({self.symbols[n]: v for n, v in self.parameters.items()}))
+            try:
+                number = float(expr.subs({self.symbols[n]: v
+                                          for n, v in self.parameters.items()}))
+            except TypeError as error:                  # e.g. "I", the imaginary unit
+                raise InputError(field, value, "a real expression in the declared parameters "
+                                               f"{sorted(self.parameters)}") from error
         else:
             number = require_number(field, value)
             name = f"{owner}_{key}"

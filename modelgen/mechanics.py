@@ -64,9 +64,10 @@ def derive(description: VehicleDescription) -> MechanicalModel:
 
     def new_dof(name: str) -> sympy.Symbol:
         dofs.append(name)
-        q = sympy.Symbol(f"q{len(coords)}", real=True)
+        # Dummies: a parameter may be called q0 without becoming a coordinate.
+        q = sympy.Dummy(f"q{len(coords)}", real=True)
         coords.append(q)
-        rates[q] = sympy.Symbol(f"qdot{len(coords) - 1}", real=True)
+        rates[q] = sympy.Dummy(f"qdot{len(coords) - 1}", real=True)
         return q
 
     def rate(expr: sympy.Expr) -> sympy.Expr:

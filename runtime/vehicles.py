@@ -199,13 +199,16 @@ def load_vehicle(model: str | Path, params: dict | None = None,
     if str(model) not in builtin_names() and not str(model).endswith(".toml"):
         raise InputError(field, str(model),
                          f"a built-in model {builtin_names()} or a path to a .toml description")
-    vehicle = _load(str(model))
+    key = str(model)
+    if key.endswith(".toml") and Path(model).is_file():   # a file is its content, not its name
+        key = (str(Path(model).resolve()), Path(model).read_text())
+    vehicle = _load(key)
     return vehicle.with_parameters(params, f"{field}.params") if params else vehicle
 
 
 @lru_cache(maxsize=64)
-def _load(model: str) -> VehicleModel:
+def _load(model: str | tuple[str, str]) -> VehicleModel:
     """Vehicles are immutable, so a study's thousands of cases share one per model."""
-    description = load_description(model)
+    description = load_description(model if isinstance(model, str) else model[0])
     defaults = (*description.parameters.values(), STANDARD_GRAVITY_M_S2)
     return VehicleModel(description, generated_module(description), defaults)

@@ -21,12 +21,21 @@ kinematics y + d·θ and eq 31), as an oracle for the derived matrices and stati
 
 from __future__ import annotations
 
+import functools
+import json
+import random
 from dataclasses import dataclass
 
 import numpy as np
+import sympy
+from hypothesis import assume, given, seed, settings
 from hypothesis import strategies as st
+from vbigen.modelgen.description import parse_description
+from vbigen.modelgen.errors import InputError
+from vbigen.modelgen.mechanics import GRAVITY as G
+from vbigen.modelgen.mechanics import STANDARD_GRAVITY_M_S2, MechanicalModel, derive
 
-GRAVITY = 9.81
+GRAVITY = STANDARD_GRAVITY_M_S2
 
 MASS_RANGE = {"truck": (3.0e3, 30.0e3), "tractor": (4.0e3, 9.0e3), "trailer": (8.0e3, 35.0e3)}
 GYRATION_RANGE = {"truck": (1.0, 3.0), "tractor": (0.8, 1.5), "trailer": (2.0, 4.0)}  # m
@@ -166,7 +175,9 @@ def tractor_semitrailers(draw, n_trailer_axles: st.SearchStrategy[int] | None = 
 
     The trailer's first axle is 0.1–0.4 b4 behind its centre of gravity (b4 behind the fifth
     wheel; the paper truck has 0.31), so that the fifth wheel does not carry so much that the
-    rear trailer axle lifts off.
+    rear trailer axle lifts off, and a tridem has no axle on the body: one tyre-only axle,
+    stiffer than the suspended ones, takes the group's load and lifts the rear axle in about
+    one draw in twelve.
     """
     values = _Values(draw)
     n = draw(n_trailer_axles if n_trailer_axles is not None else st.integers(1, 3))
@@ -193,8 +204,8 @@ def tractor_semitrailers(draw, n_trailer_axles: st.SearchStrategy[int] | None = 
                           "mu": draw(_float(*UNSPRUNG_RANGE)), "kt": draw(_float(*TYRE_STIFFNESS))}
         shared = {key: values.declare(f"trailer_{key}", v) for key, v in shared_numbers.items()}
     for i, x in enumerate(b3):
-        numbers = _axle_draw(draw, on_body=shared is None and draw(st.integers(0, 4)) == 0,
-                             shared=shared_numbers)
+        on_body = shared is None and n < 3 and draw(st.integers(0, 4)) == 0
+        numbers = _axle_draw(draw, on_body=on_body, shared=shared_numbers)
         susp, table = _axle_tables(values, f"r{i + 1}", "trailer", float(x), numbers, shared)
         suspensions.append(susp)
         axles.append(table)
@@ -205,6 +216,64 @@ def tractor_semitrailers(draw, n_trailer_axles: st.SearchStrategy[int] | None = 
 def vehicles() -> st.SearchStrategy[dict]:
     """Either family."""
     return st.one_of(rigid_trucks(), tractor_semitrailers())
+
+
+# --- drawn vehicles shared between tests ------------------------------------------------------
+
+#: One seed per test session, so that every test decorated with :func:`given_vehicles` draws the
+#: same vehicles and the derivation (the slow part, ~0.1–1 s each) is done once per vehicle
+#: (:func:`derived` caches it); a new session draws new vehicles. A failing example is printed
+#: by Hypothesis and replayed from its database.
+SESSION_SEED = random.SystemRandom().randrange(2 ** 32)
+N_VEHICLES = 12
+
+#: A drawn description and a seed for the random parameter values a test evaluates it at.
+CASES = st.tuples(vehicles(), st.integers(0, 2 ** 32 - 1))
+
+
+def given_vehicles(test):
+    """``@given(case=CASES)`` with the shared seed and example count, no deadline."""
+    return seed(SESSION_SEED)(settings(max_examples=N_VEHICLES, deadline=None)(
+        given(case=CASES)(test)))
+
+
+@functools.cache
+def _derive(key: str) -> MechanicalModel | InputError:
+    try:
+        return derive(parse_description(json.loads(key), "<hypothesis>"))
+    except InputError as error:
+        return error
+
+
+def derived(raw: dict) -> MechanicalModel:
+    """The derived model of a drawn description (cached).
+
+    The rare draw the library refuses for a non-positive static load is assumed away, after
+    checking that the independent assembly agrees that one load is not positive; how rare it
+    is, ``test_mechanics.test_refused_draws_are_rare`` counts.
+    """
+    result = _derive(json.dumps(raw, sort_keys=True))
+    if isinstance(result, InputError):
+        if "static load of axle" in result.field:
+            assert assemble(raw).static_loads.min() <= 1e-9 * assemble(raw).static_loads.max()
+            assume(False)
+        raise result
+    return result
+
+
+def random_values(model: MechanicalModel, rng: np.random.Generator, shape=()) -> np.ndarray:
+    """Parameter sets (..., n) near the defaults: each value × U(0.8, 1.25), zero defaults
+    (dampings, carried masses) U(0, 1000), g 9.81 × U(0.8, 1.25); in PARAMETERS order."""
+    defaults = np.array([*model.description.parameters.values(), GRAVITY])
+    factors = rng.uniform(0.8, 1.25, (*shape, defaults.size))
+    return defaults * factors + (defaults == 0) * rng.uniform(0, 1000, factors.shape)
+
+
+def symbol_values(model: MechanicalModel, values: np.ndarray) -> dict:
+    """One parameter set as the ``{symbol: value}`` that mechanics.numeric takes."""
+    names = [*model.description.parameters, "g"]
+    return {G if n == "g" else sympy.Symbol(n, real=True): float(v)
+            for n, v in zip(names, values, strict=True)}
 
 
 # --- independent numeric oracle --------------------------------------------------------------

@@ -101,6 +101,9 @@ class VehicleDescription:
     suspensions: tuple[Suspension, ...]
     axles: tuple[Axle, ...]
     source: str
+    #: (field, expression, lowest value, whether the lowest value itself is excluded): the
+    #: ranges the fields were checked against, for re-checking overridden parameter values.
+    bounds: tuple[tuple[str, sympy.Expr, float, bool], ...] = ()
 
     def symbol(self, name: str) -> sympy.Symbol:
         return sympy.Symbol(name, real=True)
@@ -115,6 +118,7 @@ class _Reader:
             self._check_parameter_name(f"parameters.{name}", name)
             self.parameters[name] = require_number(f"parameters.{name}", value)
         self.symbols = {n: sympy.Symbol(n, real=True) for n in self.parameters}
+        self.bounds: list[tuple[str, sympy.Expr, float, bool]] = []
 
     @staticmethod
     def _check_name(field: str, name: object) -> str:
@@ -166,6 +170,8 @@ class _Reader:
             self.symbols[name] = sympy.Symbol(name, real=True)
             expr = self.symbols[name]
         require_number(field, number, low=low, low_open=low_open)
+        if low is not None:
+            self.bounds.append((field, expr, float(low), low_open))
         return expr
 
 
@@ -257,7 +263,7 @@ def parse_description(raw: dict, source: str = "<memory>") -> VehicleDescription
                              "a body carried by a suspension, an axle or an articulation")
     return VehicleDescription(name, str(raw.get("summary", "")), reader.parameters,
                               tuple(bodies), tuple(articulations), tuple(suspensions),
-                              tuple(axles), source)
+                              tuple(axles), source, tuple(reader.bounds))
 
 
 def _axle(i, table, reader, taken, body_ref, suspension_names) -> Axle:

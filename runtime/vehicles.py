@@ -19,6 +19,7 @@ from types import ModuleType
 
 import numpy as np
 import scipy.linalg
+import sympy
 
 from ..modelgen.description import VehicleDescription, builtin_names, load_description
 from ..modelgen.errors import InputError, require_number
@@ -178,6 +179,19 @@ class VehicleModel:
                                         eigvals_only=True)
         return np.sqrt(eigenvalues) / (2 * np.pi)
 
+    def _check_bounds(self, values: dict, overrides: dict, field: str) -> None:
+        """The description's ranges (mass > 0, damping ≥ 0, …) hold for the new values."""
+        symbols = {sympy.Symbol(n, real=True): v for n, v in values.items() if n != "g"}
+        for where, expr, low, low_open in self.description.bounds:
+            used = sorted(str(s) for s in expr.free_symbols if str(s) in overrides)
+            if not used:
+                continue
+            number = float(expr.xreplace(symbols))
+            if number < low or (low_open and number == low):
+                raise InputError(f"{field}.{used[0]}", overrides[used[0]],
+                                 f"a value that keeps {where} {'>' if low_open else '≥'} {low:g}"
+                                 f" (it gives {number:g})")
+
     def with_parameters(self, overrides: dict, field: str = "params") -> VehicleModel:
         """The same model with some parameters changed by name (validated)."""
         values = self.parameters
@@ -187,6 +201,7 @@ class VehicleModel:
                                  f"a parameter of {self.name}: {sorted(values)}")
             values[key] = require_number(f"{field}.{key}", value,
                                          low=0 if key == "g" else None, low_open=key == "g")
+        self._check_bounds(values, overrides, field)
         try:
             return VehicleModel(self.description, self.module, tuple(values.values()))
         except InputError as error:  # name the case key and the overrides that did it

@@ -106,12 +106,9 @@ def test_overrides_are_refused_under_the_field_the_caller_names():
 
 
 @pytest.mark.parametrize(("model", "params", "words"), [
-    ("sprung-mass", {"stiffness": 0.0}, "stiffness matrix positive definite"),
-    ("quarter-car", {"sprung_mass": -10.0}, "mass matrix positive definite"),
-    ("paper-truck", {"m_1": -1.0}, "mass matrix positive definite"),
+    # geometry has no range of its own: only the static loads catch a tipping truck
     ("paper-truck", {"b_5": 6.0}, "positive static load (axle axle1:"),   # behind the drive
     ("paper-truck", {"b_4": -1.0}, "positive static load (axle axle33:"),  # cg ahead of pin
-    ("moving-force", {"mass": -1.0}, "positive static load (axle load:"),
 ])
 def test_values_that_break_the_model_are_refused(model, params, words):
     with pytest.raises(InputError) as refused:
@@ -286,3 +283,21 @@ def test_generate_refuses_an_invalid_description(capsys, tmp_path):
     assert code == 2
     assert "bodies[0].mass = 'm_bodyy' is invalid" in err
     assert not list(tmp_path.glob("*.py"))
+
+
+@pytest.mark.parametrize("model, override, bound", [
+    ("paper-truck", {"c_1": -1e4}, "suspensions[0].damping ≥ 0"),   # M, K stay definite
+    ("paper-truck", {"I_S": -1.0}, "bodies[1].pitch_inertia > 0"),
+    ("paper-truck", {"k_t3": 0.0}, "axles[2].tyre_stiffness > 0"),
+    ("paper-truck", {"m_1": -1.0}, "axles[0].unsprung_mass > 0"),
+    ("sprung-mass", {"stiffness": 0.0}, "axles[0].tyre_stiffness > 0"),
+    ("quarter-car", {"sprung_mass": -10.0}, "bodies[0].mass > 0"),
+    ("moving-force", {"mass": -1.0}, "axles[0].mass > 0"),
+])
+def test_overrides_keep_the_description_ranges(model, override, bound):
+    """Overridden values are held to the ranges the description's fields were checked by."""
+    with pytest.raises(InputError) as refusal:
+        load_vehicle(model, override, field="vehicles[1].model")
+    name = next(iter(override))
+    assert refusal.value.field == f"vehicles[1].model.params.{name}"
+    assert bound in refusal.value.valid

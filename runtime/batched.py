@@ -213,7 +213,7 @@ def _simulate_batch(cases: list[Case]) -> list[Result]:
                 f"the contact set did not settle at t = {float(t_theta[b, 0]):.6g} s in "
                 f"scenario {b + 1} ({describe_axle(systems[b], axle)}, x = {x[b, axle]:.4g} m):"
                 f" it kept changing after {emitted.MAX_ACTIVE_SET_ITERATIONS} iterations")
-        k1, _ = kinematics(step * st.dt)
+        k1 = k if scheme.theta == 1 else kinematics(step * st.dt)[0]  # t_{n+θ} is t_{n+1}
         record(step, step * st.dt, state[0], forces_now(state, k1), k1, iterations)
     return [assemble(system, record.peaks(b, system), dt_rule=case.dt_rule, solver="batched")
             for b, (system, case) in enumerate(zip(systems, cases, strict=True))]
@@ -238,12 +238,14 @@ class _Recorder:
         st = self.st
         live = step <= st.steps
         psi = k[0]
-        static_q = -np.einsum("ban,ba->bn", psi, st.P0) / (self.dx * st.k)
-        single_q = -np.einsum("ban,ba->bn", psi, st.P0 * st.single) / (self.dx * st.k)
-        # S is the orthonormal DST-I: the three moment fields in O(n log n) each
-        moments, static, single = np.split(scipy.fft.dst(
-            np.concatenate([q, static_q, single_q]) * np.tile(st.m, (3, 1)), type=1,
-            norm="ortho", axis=1), 3)
+        fields = [q, -np.einsum("ban,ba->bn", psi, st.P0) / (self.dx * st.k)]  # + static
+        if not st.single.all():  # the first vehicle alone, for daf_single
+            fields.append(-np.einsum("ban,ba->bn", psi, st.P0 * st.single) / (self.dx * st.k))
+        # S is the orthonormal DST-I: each moment field costs one O(n log n) transform
+        moments, static, *single = np.split(scipy.fft.dst(
+            np.concatenate(fields) * np.tile(st.m, (len(fields), 1)), type=1, norm="ortho",
+            axis=1), len(fields))
+        single = single[0] if single else static
         node = np.argmax(moments, axis=1)
         peak = moments[np.arange(len(node)), node]
         better = live & (peak > self.best)

@@ -51,6 +51,9 @@ class Result:
     solver: str
     midspan: dict = field(repr=False, default_factory=dict)
     history: History | None = field(repr=False, default=None)
+    #: on request (``keep_history``): ``x_m`` (interior nodes), ``deflection_m`` and
+    #: ``moment_n_m`` fields of shape (n_t, N-1), ``static_moment_n_m`` likewise
+    fields: dict = field(repr=False, default_factory=dict)
 
     def summary(self) -> dict:
         """The JSON object of ``vbigen simulate --json`` (keys documented in the README)."""
@@ -116,7 +119,7 @@ class Peaks:
 
 
 def assemble(system: CoupledSystem, peaks: Peaks, *, dt_rule: str, solver: str,
-             history: History | None = None) -> Result:
+             history: History | None = None, fields: dict | None = None) -> Result:
     """Normalise the peaks into DAF and COP (DESIGN §1), refusing non-finite results."""
     beam = system.beam
     if not (np.isfinite(peaks.max_moment_n_m) and peaks.max_static_moment_n_m > 0):
@@ -135,7 +138,7 @@ def assemble(system: CoupledSystem, peaks: Peaks, *, dt_rule: str, solver: str,
         steps=len(peaks.t_s) - 1, dt_s=system.dt_s, dt_rule=dt_rule,
         iterations_max=int(peaks.iterations.max()),
         iterations_total=int(peaks.iterations.sum()), solver=solver, midspan=peaks.midspan,
-        history=history)
+        history=history, fields=fields or {})
 
 
 def midspan_unknown(beam) -> int | None:
@@ -159,5 +162,9 @@ def evaluate(system: CoupledSystem, history: History, *, dt_rule: str, solver: s
     peaks = Peaks(float(moments[step, node]), int(node), float(history.t_s[step]),
                   float(static.max()), float(static_single.max()), history.t_s,
                   history.contact_force_n <= 0.0, history.iterations, midspan)
-    return assemble(system, peaks, dt_rule=dt_rule, solver=solver,
-                    history=history if keep_history else None)
+    if not keep_history:
+        return assemble(system, peaks, dt_rule=dt_rule, solver=solver)
+    fields = {"x_m": system.beam.node_positions_m, "deflection_m": history.deflection_m,
+              "moment_n_m": moments, "static_moment_n_m": static}
+    return assemble(system, peaks, dt_rule=dt_rule, solver=solver, history=history,
+                    fields=fields)

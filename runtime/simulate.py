@@ -25,7 +25,10 @@ def simulate(case: Case | dict | str | Path, *, keep_history: bool = False) -> R
     """Run one vehicle–bridge simulation and return DAF, COP and the rest (SI units).
 
     ``[solver] method`` picks the solver: ``reference`` (trial and error), ``newton`` (CasADi)
-    or ``batched`` (the vectorised runtime, here with a batch of one).
+    or ``batched`` (the vectorised runtime, here with a batch of one). ``keep_history`` keeps
+    the state histories and the deflection and moment fields (``Result.history``,
+    ``Result.fields``) for the reference and Newton solvers; the batched runtime keeps the
+    mid-span histories only.
     """
     case = as_case(case)
     with threadpool_limits(limits=1, user_api="blas"):  # small products: see batched.py

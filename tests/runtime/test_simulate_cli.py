@@ -51,3 +51,17 @@ def test_bad_input_is_refused_with_the_field(tmp_path, capsys):
 def test_solver_table_is_checked(tmp_path, capsys, extra, field):
     assert main(["simulate", str(write_case(tmp_path, extra=extra))]) == 2
     assert field in capsys.readouterr().err
+
+
+def test_fields_on_request():
+    """keep_history: the deflection and moment fields whose maximum the result reports."""
+    from vbigen.runtime.simulate import simulate
+
+    case = {"bridge": {"preset": "paper-15", "elements": 40},
+            "vehicles": [{"model": "paper-truck", "speed": 20.0}],
+            "solver": {"steps_per_crossing": 300}}
+    result = simulate(case, keep_history=True)
+    moments = result.fields["moment_n_m"]
+    assert moments.shape == result.fields["deflection_m"].shape == (result.steps + 1, 39)
+    assert moments.max() == result.max_moment_n_m
+    assert simulate(case).fields == {}

@@ -58,8 +58,14 @@ def structure_key(case: Case) -> tuple:
             tuple(c.vehicle.module.__name__ for c in case.event.crossings))
 
 
-def simulate_many(cases: list[Case | dict | str | Path]) -> list[Result]:
-    """Run many scenarios through the batched runtime, grouped by structure, in order."""
+def simulate_many(cases: list[Case | dict | str | Path], *,
+                  batch_size: int = 128) -> list[Result]:
+    """Run many scenarios through the batched runtime; results in the order given.
+
+    Cases are grouped by structure, then sorted by their number of time steps and cut into
+    batches of at most ``batch_size``, so that a batch does not keep stepping scenarios that
+    have long finished while one slow crossing goes on.
+    """
     from .batched import simulate_batch
 
     cases = [as_case(c) for c in cases]
@@ -68,6 +74,10 @@ def simulate_many(cases: list[Case | dict | str | Path]) -> list[Result]:
         groups.setdefault(structure_key(case), []).append(i)
     results: list[Result | None] = [None] * len(cases)
     for members in groups.values():
-        for i, result in zip(members, simulate_batch([cases[i] for i in members]), strict=True):
-            results[i] = result
+        members.sort(key=lambda i: cases[i].event.duration_s / cases[i].dt_s)
+        for start in range(0, len(members), batch_size):
+            batch = members[start:start + batch_size]
+            for i, result in zip(batch, simulate_batch([cases[i] for i in batch]),
+                                 strict=True):
+                results[i] = result
     return results

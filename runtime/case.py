@@ -4,7 +4,8 @@ Tables: ``[bridge]`` (``preset`` or ``span``, ``E``, ``I``, ``mass``; ``damping_
 ``damping``, ``elements``, ``stencil``, ``moment_stencil``, ``section_height``; keys beside a
 preset override it), ``[road]`` (see ``road.road_from_table``), one ``[[vehicles]]`` table per
 vehicle (``model``, ``speed``, ``x0``, ``acceleration``, ``params``) and ``[solver]``
-(``scheme``, ``dt`` or ``steps_per_crossing``, ``uplift``, ``free_vibration``, ``method``).
+(``scheme``, ``dt`` or ``steps_per_crossing`` or the automatic rule's ``travel_per_step``,
+``uplift``, ``free_vibration``, ``method``).
 SI units throughout: m, Pa, m⁴, kg/m, m/s, m/s², s.
 """
 
@@ -14,11 +15,17 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..modelgen.errors import InputError, require_keys
+from ..modelgen.errors import InputError, require_keys, require_number
 from .bridge import PRESETS, Beam, beam_from_preset
 from .coupling import CoupledSystem
 from .events import Crossing, Event
-from .integrators import Scheme, check_stable, choose_time_step, scheme_named
+from .integrators import (
+    AUTO_TRAVEL_PER_STEP_M,
+    Scheme,
+    check_stable,
+    choose_time_step,
+    scheme_named,
+)
 from .road import road_from_table
 from .vehicles import load_vehicle
 
@@ -27,7 +34,8 @@ BRIDGE_KEYS = {"span": "span_m", "E": "youngs_modulus_pa", "I": "inertia_m4",
                "damping": "damping", "elements": "elements", "stencil": "stencil",
                "moment_stencil": "moment_stencil", "section_height": "section_height_m"}
 VEHICLE_KEYS = {"model", "speed", "x0", "acceleration", "params"}
-SOLVER_KEYS = {"scheme", "dt", "steps_per_crossing", "uplift", "free_vibration", "method"}
+SOLVER_KEYS = {"scheme", "dt", "steps_per_crossing", "travel_per_step", "uplift",
+               "free_vibration", "method"}
 METHODS = ("reference", "newton", "batched")
 
 
@@ -99,7 +107,10 @@ def case_from_dict(raw: dict, base: Path = Path(".")) -> Case:
     dt, rule = choose_time_step(
         dt_s=solver.get("dt"), steps_per_crossing=solver.get("steps_per_crossing"),
         crossing_times_s=[event.exit_time_of(c) - c.time_to_reach_m(0.0) for c in crossings],
-        max_speed_m_s=event.max_speed_m_s, highest_vehicle_hz=highest_hz, element_m=beam.dx_m)
+        max_speed_m_s=event.max_speed_m_s, highest_vehicle_hz=highest_hz, element_m=beam.dx_m,
+        travel_per_step_m=require_number("solver.travel_per_step",
+                                         solver.get("travel_per_step", AUTO_TRAVEL_PER_STEP_M),
+                                         low=0, low_open=True, high=beam.dx_m))
     check_stable(scheme, dt, CoupledSystem(beam, event, scheme, dt, uplift)
                  .highest_frequency_rad_s)
     return Case(beam, event, scheme, dt, rule, uplift, method)

@@ -72,12 +72,14 @@ def scheme_named(name: str) -> Scheme:
 
 
 def choose_time_step(*, dt_s, steps_per_crossing, crossing_times_s, max_speed_m_s,
-                     highest_vehicle_hz, element_m) -> tuple[float, str]:
+                     highest_vehicle_hz, element_m,
+                     travel_per_step_m=AUTO_TRAVEL_PER_STEP_M) -> tuple[float, str]:
     """Δt (s) and the rule that set it: a fixed Δt, steps per crossing, or automatic.
 
-    The automatic rule keeps the fastest vehicle within 7.5 mm per step and resolves the
-    highest vehicle frequency with 20 steps a period. Any Δt is refused if the fastest axle
-    would skip an element in one step or the vehicle's highest mode gets fewer than 4 steps.
+    The automatic rule keeps the fastest vehicle within ``travel_per_step_m`` (7.5 mm unless
+    the case says otherwise) per step and resolves the highest vehicle frequency with 20 steps
+    a period. Any Δt is refused if the fastest axle would skip an element in one step or the
+    vehicle's highest mode gets fewer than 4 steps.
     """
     if dt_s is not None and steps_per_crossing is not None:
         raise InputError("solver.dt", dt_s, "absent when solver.steps_per_crossing is given")
@@ -92,11 +94,12 @@ def choose_time_step(*, dt_s, steps_per_crossing, crossing_times_s, max_speed_m_
         dt = min(crossing_times_s) / steps_per_crossing
         rule, field = f"{steps_per_crossing} steps per crossing", "solver.steps_per_crossing"
     else:
-        by_travel = AUTO_TRAVEL_PER_STEP_M / max_speed_m_s
+        by_travel = travel_per_step_m / max_speed_m_s
         by_period = (1 / (AUTO_STEPS_PER_PERIOD * highest_vehicle_hz)
                      if highest_vehicle_hz > 0 else math.inf)
         dt = min(by_travel, by_period)
-        rule = ("auto: 7.5 mm travel per step" if by_travel <= by_period else
+        rule = (f"auto: {travel_per_step_m * 1e3:.3g} mm travel per step"
+                if by_travel <= by_period else
                 f"auto: {AUTO_STEPS_PER_PERIOD} steps per {highest_vehicle_hz:.2f} Hz period")
         field = "solver.dt"
     by_element = element_m / max_speed_m_s

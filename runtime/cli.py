@@ -96,6 +96,27 @@ def _simulate(args) -> int:
     return 0
 
 
+def _study(args) -> int:
+    from .studies import STUDIES
+
+    if args.name not in STUDIES:
+        raise InputError("STUDY", args.name, f"one of {list(STUDIES)}")
+    from .studies.paper import StudyInterrupted, run_study
+
+    try:
+        run_study(args.out, quick=args.quick, resume=args.resume, workers=args.workers)
+    except StudyInterrupted as interrupted:
+        print(f"vbigen: {interrupted}", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _critical_speed(args) -> int:
+    from .critical_speed import main as critical_speed
+
+    return critical_speed(args)
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="vbigen", description="Vehicle-bridge interaction: "
                                   "trucks crossing finite-difference beams (SI units).")
@@ -120,6 +141,41 @@ def parser() -> argparse.ArgumentParser:
     simulate.add_argument("--history", action="store_true",
                           help="add the mid-span histories to the JSON")
     simulate.set_defaults(run=_simulate)
+
+    study = commands.add_parser("study", help="run a study: `paper` reproduces the paper's "
+                                "Figs 6-17 and Table 4")
+    study.add_argument("name", help="study name: paper")
+    study.add_argument("--out", default="results", help="output directory (default: results)")
+    study.add_argument("--quick", action="store_true",
+                       help="coarse grid, a few speeds per sweep (well under a minute)")
+    study.add_argument("--resume", action="store_true",
+                       help="keep the finished runs in OUT/.runs and run only the rest")
+    study.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
+    study.set_defaults(run=_study)
+
+    critical = commands.add_parser(
+        "critical-speed", help="the speed of one vehicle (or the congestion event) that "
+        "maximises the DAF: coarse batched sweep, CasADi-gradient refinement, exact check")
+    critical.add_argument("case", help="case file (.toml)")
+    critical.add_argument("--vehicle", type=int, help="the vehicle whose speed is varied "
+                          "(1-based, case-file order; the others as given)")
+    critical.add_argument("--range", nargs=2, type=float, metavar=("VMIN", "VMAX"),
+                          help="its speed range (m/s)")
+    critical.add_argument("--vary", nargs="+", metavar="SPEC",
+                          help="instead: speed:N:LOW:HIGH (m/s) and spacing[:N]:LOW:HIGH (m, "
+                          "vehicle N, default 2, behind vehicle 1), one to three")
+    critical.add_argument("--objective", help="daf | daf_single (default: daf; daf_single "
+                          "with --vary)")
+    critical.add_argument("--grid-step", type=float,
+                          help="coarse grid step (m/s, default 1, at most half the range)")
+    critical.add_argument("--brackets", type=int, default=3,
+                          help="local maxima of the grid to refine (default 3)")
+    critical.add_argument("--points", type=int, help="with --vary: grid points per quantity "
+                          "(default 9 for two, 5 for three)")
+    critical.add_argument("--starts", type=int, default=3,
+                          help="with --vary: grid maxima to refine (default 3)")
+    critical.add_argument("--json", action="store_true", help="print one JSON object")
+    critical.set_defaults(run=_critical_speed)
     return top
 
 

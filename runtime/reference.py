@@ -74,9 +74,9 @@ def trial_and_error(system: CoupledSystem, predictors, forces, kinematics, t_s: 
         u, uv = scheme.correct(u_p, uv_p, ua, h)
         new = system.contact_forces(y, yv, u, uv, kinematics)
         change = np.abs(new - forces)
-        forces = new
         if change.max() <= FORCE_TOLERANCE * scale:
-            return ya, ua, forces, iteration
+            return ya, ua, forces, iteration  # the forces these accelerations were found for
+        forces = new
     axle = int(np.argmax(change))
     raise ConvergenceError(
         f"trial and error did not converge at t = {t_s:.6g} s ({describe_axle(system, axle)}, "

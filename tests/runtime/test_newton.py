@@ -118,9 +118,13 @@ def test_newton_agrees_with_trial_and_error(raw):
     system = system_of(case_from_dict(raw))
     ours, theirs = simulate_newton(system), simulate_reference(system)
     assert_histories_agree(system, ours, theirs)
+    # A force error δF moves a wheel by δF/kt: the displacement scale of the force tolerance is
+    # the static tyre compression P0/kt, which can far exceed the motion itself (a stiff deck).
+    compression = (system.static_loads / np.where(system.tyre_stiffness > 0,
+                                                  system.tyre_stiffness, np.inf)).max()
     np.testing.assert_allclose(ours.vehicle_displacement, theirs.vehicle_displacement,
                                rtol=0, atol=tolerance(theirs)
-                               * max(np.abs(theirs.vehicle_displacement).max(), 1e-6))
+                               * max(np.abs(theirs.vehicle_displacement).max(), compression))
     assert ours.iterations[0] == 0 and ours.iterations[1:].min() >= 1
 
 

@@ -40,6 +40,25 @@ def block_diagonal(blocks: list[np.ndarray]) -> np.ndarray:
     return out
 
 
+class _Stacked:
+    """A cached attribute: one vehicle attribute of every crossing, stacked in event order
+    (block-diagonal for matrices, concatenated for per-axle vectors)."""
+
+    def __init__(self, attribute: str):
+        self.attribute = attribute
+
+    def __set_name__(self, owner, name: str):
+        self.name = name
+
+    def __get__(self, system, owner=None):
+        if system is None:
+            return self
+        parts = [getattr(c.vehicle, self.attribute) for c in system.event.crossings]
+        value = block_diagonal(parts) if parts[0].ndim == 2 else np.concatenate(parts)
+        system.__dict__[self.name] = value
+        return value
+
+
 class AxleKinematics(NamedTuple):
     """Where the axles are at one instant and what the deck and road are like there."""
 
@@ -70,38 +89,13 @@ class CoupledSystem:
 
     # -- vehicles, stacked -------------------------------------------------------------------
 
-    def _stacked(self, attribute: str) -> np.ndarray:
-        """One vehicle attribute of every crossing, stacked (block-diagonal for matrices)."""
-        parts = [getattr(c.vehicle, attribute) for c in self.event.crossings]
-        return block_diagonal(parts) if parts[0].ndim == 2 else np.concatenate(parts)
-
-    @cached_property
-    def vehicle_mass(self) -> np.ndarray:
-        return self._stacked("mass_matrix")
-
-    @cached_property
-    def vehicle_damping(self) -> np.ndarray:
-        return self._stacked("suspension_damping")
-
-    @cached_property
-    def vehicle_stiffness(self) -> np.ndarray:
-        return self._stacked("suspension_stiffness")
-
-    @cached_property
-    def wheel_map(self) -> np.ndarray:
-        return self._stacked("wheel_map")
-
-    @cached_property
-    def tyre_stiffness(self) -> np.ndarray:
-        return self._stacked("tyre_stiffness")
-
-    @cached_property
-    def tyre_damping(self) -> np.ndarray:
-        return self._stacked("tyre_damping")
-
-    @cached_property
-    def static_loads(self) -> np.ndarray:
-        return self._stacked("static_axle_loads_n")
+    vehicle_mass = _Stacked("mass_matrix")
+    vehicle_damping = _Stacked("suspension_damping")
+    vehicle_stiffness = _Stacked("suspension_stiffness")
+    wheel_map = _Stacked("wheel_map")
+    tyre_stiffness = _Stacked("tyre_stiffness")
+    tyre_damping = _Stacked("tyre_damping")
+    static_loads = _Stacked("static_axle_loads_n")
 
     @property
     def n_dofs(self) -> int:

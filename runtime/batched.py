@@ -6,13 +6,17 @@ speeds, positions, accelerations, road profiles, uplift and Δt.
 
 The step itself is emitted code: ``templates/batched.py.j2`` rendered for the structure (the
 DOFs and axles of each vehicle slot) into ``vbigen.generated.batched_*`` or the cache. It uses
-the structure of the problem rather than dense algebra: the hinged FD beam is diagonal in the
-discrete sine basis (DESIGN §3), so no beam matrix is factorised and the moment field is
-S (m_j q_j), one fast sine transform, with m_j the moment stencil's eigenvalues; each step
-has a few contact points, so the tyre forces solve an (axles × axles) system per scenario,
-exactly, by an active set. The
+the structure of the problem rather than dense algebra. The hinged FD beam is diagonal in the
+discrete sine basis (DESIGN §3), so no beam matrix is factorised; ``solver.modes`` = J keeps the
+first J modes dynamic and lets the rest follow the axle forces statically (mode acceleration);
+with all N − 1 modes it is the reference solver's discrete model. With the 5-point beam stencil
+(D4 = D2²) the FD static moment under nodal loads is the exact beam's (plus a local term for
+the 5-point moment stencil): linear between loaded nodes, so moment fields cost two running sums
+and static maxima are found at the loaded nodes. Each step has a few contact points, so the
+tyre forces solve an (axles × axles) system per scenario, exactly, by an active set. The
 vehicle matrices come from the vehicles' generated modules evaluated on the whole batch of
-parameter sets at once. With all N−1 modes it is the reference solver's discrete model.
+parameter sets at once. Each scenario keeps its own time grid (``solver.adaptive_step``); the
+step's constants are prepared again whenever a step length changes.
 
 This module prepares the inputs, asks the beam and the roads where the axles are, and records.
 """
@@ -24,18 +28,35 @@ from dataclasses import dataclass
 from types import ModuleType
 
 import numpy as np
-import scipy.fft
 from threadpoolctl import threadpool_limits
 
 from ..generated import fd_stencils
 from ..modelgen.errors import InputError
-from ..modelgen.stencils import MOMENT_STENCILS
+from ..modelgen.stencils import BEAM_STENCILS, MOMENT_STENCILS
 from .case import Case
 from .coupling import CoupledSystem
-from .integrators import time_axis
+from .integrators import step_lengths
 from .reference import ConvergenceError, describe_axle
 from .results import Peaks, Result, assemble, midspan_unknown
 from .vehicles import cached_module
+
+
+def local_moment_factor(stencil: int, moment_stencil: int) -> float | None:
+    """c with D2_m = D2 − c D2² when the beam's D4 = D2² (D2 the 3-point stencil), else None.
+
+    Then the FD static moment under nodal forces F is the exact beam's plus c Δx F at the
+    loaded nodes (K y = f gives M = Δx² D2_m D2⁻² f): c = 0 for the 3-point moment stencil,
+    1/12 for the 5-point one, both with the 5-point beam stencil. Checked on the symbols.
+    """
+    theta = np.linspace(0.1, np.pi, 16)
+    d2 = fd_stencils.SINE_SYMBOL[MOMENT_STENCILS[3]](theta)
+    d4 = fd_stencils.SINE_SYMBOL[BEAM_STENCILS[stencil]](theta)
+    dm = fd_stencils.SINE_SYMBOL[MOMENT_STENCILS[moment_stencil]](theta)
+    c = (d2 - dm) / d2 ** 2
+    if not (np.allclose(d4, d2 ** 2, rtol=1e-12) and np.allclose(c, c[0], rtol=1e-12,
+                                                                   atol=1e-14)):
+        return None
+    return float(c[0])
 
 
 def step_module(slots: tuple[tuple[int, int], ...]) -> ModuleType:
@@ -57,12 +78,11 @@ class _Stack:
     """Per-scenario constants, stacked along a leading batch axis (SI units)."""
 
     mu: np.ndarray          # (B, 1) kg/m
-    k: np.ndarray           # (B, n) modal stiffness
-    c: np.ndarray           # (B, n) modal damping
-    m: np.ndarray           # (B, n) modal moment factors: M field = S (m ⊙ q)
-    h: np.ndarray           # (B, 1) θΔt
-    dt: np.ndarray          # (B, 1)
-    steps: np.ndarray       # (B,)
+    k: np.ndarray           # (B, J) modal stiffness of the integrated modes
+    c: np.ndarray           # (B, J) modal damping
+    m: np.ndarray           # (B, J) modal moment factors: M field = S (m ⊙ q)
+    times: np.ndarray       # (B, S + 1) each scenario's time grid, continued past its end
+    steps: np.ndarray       # (B,) steps of each scenario's own grid
     front0: np.ndarray      # (B, A) front-axle x0 of each axle's vehicle
     speed0: np.ndarray      # (B, A)
     accel: np.ndarray       # (B, A)
@@ -77,12 +97,19 @@ class _Stack:
 
 def _check_structure(cases: list[Case]) -> None:
     first = cases[0]
+    if local_moment_factor(first.beam.stencil, first.beam.moment_stencil) is None:
+        raise InputError("cases[1].bridge.stencil", first.beam.stencil,
+                         "5 for solver.method 'batched' (its moment fields use D4 = D2²); the "
+                         "reference and newton solvers take the 7-point stencil too")
     for i, case in enumerate(cases[1:], start=2):
         b, b0 = case.beam, first.beam
         mesh, mesh0 = ((x.span_m, x.elements, x.stencil, x.moment_stencil) for x in (b, b0))
         if mesh != mesh0:
             raise InputError(f"cases[{i}].bridge", mesh, f"the mesh of cases[1] {mesh0} (span, "
                              "elements, stencil, moment_stencil) within one batch")
+        if case.modes != first.modes:
+            raise InputError(f"cases[{i}].solver.modes", case.modes,
+                             f"the modes of cases[1] ({first.modes}) within one batch")
         if case.scheme != first.scheme:
             raise InputError(f"cases[{i}].solver.scheme", case.scheme.name,
                              f"the scheme of cases[1] ({first.scheme.name}) within one batch")
@@ -93,13 +120,27 @@ def _check_structure(cases: list[Case]) -> None:
                              "the vehicle models of cases[1], slot by slot, within one batch")
 
 
-def _stack(systems: list[CoupledSystem]) -> _Stack:
+def _padded(grids: list[np.ndarray]) -> np.ndarray:
+    """Time grids as rows of one array, each continued by its last step to the longest."""
+    longest = max(len(t) for t in grids)
+    rows = np.empty((len(grids), longest))
+    for row, t in zip(rows, grids, strict=True):
+        last = t[-1] - t[-2]
+        row[:len(t)] = t
+        row[len(t):] = t[-1] + last * np.arange(1, longest - len(t) + 1)
+    return rows
+
+
+def _stack(systems: list[CoupledSystem], grids: list[np.ndarray], modes: int) -> _Stack:
     beam0 = systems[0].beam
     theta = np.pi * np.arange(1, beam0.elements) / beam0.elements
     d2 = fd_stencils.SINE_SYMBOL[MOMENT_STENCILS[beam0.moment_stencil]](theta)
 
     def rows(f):
         return np.stack([f(s) for s in systems])
+
+    def modal(f):
+        return rows(f)[:, :modes]
 
     def per_axle(attribute):
         return rows(lambda s: [getattr(s.event.crossings[v], attribute)
@@ -118,11 +159,10 @@ def _stack(systems: list[CoupledSystem]) -> _Stack:
         ct.append(module.tyre_damping(params))
     return _Stack(
         mu=rows(lambda s: [s.beam.mass_per_length_kg_m]),
-        k=rows(lambda s: s.beam.modal_stiffness_n_per_m2),
-        c=rows(lambda s: s.beam.modal_damping),
-        m=rows(lambda s: s.beam.flexural_rigidity_n_m2 / s.beam.dx_m ** 2 * d2),
-        h=rows(lambda s: [s.h_s]), dt=rows(lambda s: [s.dt_s]),
-        steps=np.array([len(time_axis(s.event.duration_s, s.dt_s)) - 1 for s in systems]),
+        k=modal(lambda s: s.beam.modal_stiffness_n_per_m2),
+        c=modal(lambda s: s.beam.modal_damping),
+        m=modal(lambda s: s.beam.flexural_rigidity_n_m2 / s.beam.dx_m ** 2 * d2),
+        times=_padded(grids), steps=np.array([len(t) - 1 for t in grids]),
         front0=per_axle("x0_m"), speed0=per_axle("speed_m_s"),
         accel=per_axle("acceleration_m_s2"), offset=rows(lambda s: s.event.axle_offsets_m),
         P0=np.concatenate(loads, axis=1), kt=np.concatenate(kt, axis=1),
@@ -141,14 +181,18 @@ class _Roads:
         self.groups = [(road, np.array(b)) for road, b in groups.items()]
 
     def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """r and r' at positions x (..., B, A), the scenario axis second to last."""
         r, slope = np.empty_like(x), np.empty_like(x)
         for road, b in self.groups:
-            r[b], slope[b] = road.elevation_m(x[b]), road.slope(x[b])
+            r[..., b, :], slope[..., b, :] = road.elevation_m(x[..., b, :]), road.slope(
+                x[..., b, :])
         return r, slope
 
 
-def simulate_batch(cases: list[Case]) -> list[Result]:
+def simulate_batch(cases: list[Case], *, midspan: bool = True) -> list[Result]:
     """Run many cases of one structure together; results in the order of ``cases``.
+
+    ``midspan``: keep the mid-span histories (``Result.midspan``).
 
     BLAS runs on one thread here: the products are small, and threaded OpenBLAS spent 8 ms
     instead of 0.07 ms on a (16×199)·(199×199) product when the other core was busy (measured
@@ -157,31 +201,119 @@ def simulate_batch(cases: list[Case]) -> list[Result]:
     if not cases:
         return []
     with threadpool_limits(limits=1, user_api="blas"):
-        return _simulate_batch(cases)
+        return _simulate_batch(cases, midspan)
 
 
-def _simulate_batch(cases: list[Case]) -> list[Result]:
+class _Deck:
+    """The beam seen from the axles: J integrated sine modes and the static moment field.
+
+    Modes above J follow the axle forces statically (mode acceleration): their moment is
+    kept in full, through the FD static moment field, and their deflection under the wheels
+    (about Σ_j>J j⁻⁴/Σ_j j⁻⁴ of the deck's static flexibility, 7e-5 at J = 16) is left out of
+    the contact, which moved the DAF by at most 1.2e-6 on the paper's cases. With the 5-point
+    beam stencil (D4 = D2², DESIGN §3) the FD static moment under nodal forces F is the exact
+    beam's, M_p = Σ_q min(x_p, x_q)(L − max(x_p, x_q))/L F_q, plus c Δx F_p at the loaded
+    nodes for the 5-point moment stencil (``local_moment_factor``).
+    """
+
+    def __init__(self, beam, modes: int):
+        n = beam.elements - 1
+        self.span, self.dx, self.n, self.modes = beam.span_m, beam.dx_m, n, modes
+        self.shapes = np.ascontiguousarray(np.array(beam.modal_shapes)[:, :modes])  # (n, J)
+        self.shapes_t = np.ascontiguousarray(self.shapes.T)                          # (J, n)
+        self.x = np.array(beam.node_positions_m)                                     # (n,)
+        self.local = local_moment_factor(beam.stencil, beam.moment_stencil) * self.dx
+
+    def modal_field(self, coefficients: np.ndarray) -> np.ndarray:
+        """Σ_j≤J c_j S_j at every node: (B, J) → (B, n)."""
+        return coefficients @ self.shapes_t
+
+    def nodal_forces(self, i, wl, wr, forces) -> np.ndarray:
+        """Axle forces (B, A) in N spread on the two nearest unknowns: (B, n)."""
+        B = forces.shape[0]
+        rows = np.arange(B)[:, None] * self.n
+        values = np.concatenate([forces * wl, forces * wr], axis=1).ravel()
+        index = np.concatenate([rows + i, rows + i + 1], axis=1).ravel()
+        return np.bincount(index, values, minlength=B * self.n).reshape(B, self.n)
+
+    def static_moment(self, nodal: np.ndarray) -> np.ndarray:
+        """FD static moment at every node (N·m, sagging +) under nodal forces (B, n) in N."""
+        arm = self.x * nodal
+        below = np.cumsum(arm, axis=1) - arm                    # Σ_{q<p} x_q F_q
+        load_below = np.cumsum(nodal, axis=1) - nodal           # Σ_{q<p} F_q
+        total, total_arm = load_below[:, -1:] + nodal[:, -1:], below[:, -1:] + arm[:, -1:]
+        return (below + self.x * (total - load_below - total_arm / self.span)
+                + self.local * nodal)
+
+    def influence(self, at: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        """FD static moment at unknowns ``at`` (B, P) per unit force at ``nodes`` (B, Q), m."""
+        x, xq = self.x[at][:, :, None], self.x[nodes][:, None, :]
+        exact = np.minimum(x, xq) * (self.span - np.maximum(x, xq)) / self.span
+        return exact + self.local * (at[:, :, None] == nodes[:, None, :])
+
+    def static_moment_at_loads(self, i, wl, wr, loads: np.ndarray):
+        """Static moment at the loaded nodes under K sets of axle loads (B, A, K).
+
+        Returns the loaded unknowns sorted along the span (B, 2A), the order that sorts them
+        and the moments there (B, 2A, K). The FD static moment is linear between loaded nodes
+        and zero at the supports, so its maximum over the span is among these values (or 0).
+        Sorted, both sums of M_p run along the loads: O(A) work per scenario.
+        """
+        B, P = i.shape[0], 2 * i.shape[1]
+        nodes = np.concatenate([i, i + 1], axis=1)                        # (B, 2A) unknowns
+        key = np.sort(nodes * P + np.arange(P), axis=1)                   # node, then order
+        nodes, order = key // P, key % P
+        flat = (order + P * np.arange(B)[:, None]).ravel()
+        weights = np.concatenate([wl, wr], axis=1).ravel()[flat].reshape(B, P, 1)
+        w = weights * np.concatenate([loads, loads], axis=1).reshape(B * P, -1)[flat].reshape(
+            B, P, -1)
+        # along the loads (axis 0) the running sums are whole-row additions
+        x = self.x[nodes].T[..., None]                                    # (2A, B, 1)
+        w = np.ascontiguousarray(w.transpose(1, 0, 2))                    # (2A, B, K)
+        arm = x * w
+        below = np.cumsum(arm, axis=0) - arm                              # Σ_{q<p} x_q w_q
+        above = np.cumsum((self.span - x) * w, axis=0)                    # Σ_{q≤p}
+        above = above[-1] - above + (self.span - x) * w                   # Σ_{q≥p}
+        moment = ((self.span - x) * below + x * above) / self.span
+        if self.local:  # c Δx times the whole force on the node (axles may share one)
+            index = np.arange(P)[:, None]
+            start = np.r_[np.ones((1, B), bool), nodes.T[1:] != nodes.T[:-1]]  # (2A, B)
+            end = np.r_[start[1:], np.ones((1, B), bool)]
+            first = np.maximum.accumulate(np.where(start, index, 0), axis=0)
+            last = np.minimum.accumulate(np.where(end, index, P - 1)[::-1], axis=0)[::-1]
+            running = np.cumsum(w, axis=0)
+            columns = np.arange(B)[None, :]
+            node_force = running[last, columns] - running[first, columns] + w[first, columns]
+            moment = moment + self.local * node_force
+        return nodes, order, moment.transpose(1, 0, 2)
+
+
+KINEMATICS_CHUNK = 32
+"""Steps whose axle kinematics are computed in one vectorised call (they need no state)."""
+
+
+def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     _check_structure(cases)
     systems = [CoupledSystem(c.beam, c.event, c.scheme, c.dt_s, c.uplift) for c in cases]
     scheme, beam = cases[0].scheme, cases[0].beam
-    st = _stack(systems)
+    modes = cases[0].modes or beam.elements - 1
+    st = _stack(systems, [c.time_axis_s() for c in cases], modes)
+    deck = _Deck(beam, modes)
     emitted = step_module(tuple((c.vehicle.mass_matrix.shape[0], len(c.vehicle.axles))
                                 for c in cases[0].event.crossings))
-    S = np.array(beam.modal_shapes)  # writeable: NumPy's matmul skips BLAS on read-only arrays
     roads = _Roads(systems)
-    B, n = st.P0.shape[0], beam.elements - 1
-    prepared = emitted.prepare(scheme.beta, scheme.gamma, st.h, st.mu, st.c, st.k, st.vehicles)
+    B = st.P0.shape[0]
+    damped = bool(st.ct.any())  # tyre dampers: the deck slope under the wheels is needed
 
     def kinematics(t):
-        """ψ, ψ' (modal load and slope vectors), v, r, r' of every axle at times t (B, 1)."""
+        """(ψ, ψ', v, r, r') of every axle at times t (K, B, 1), and (x,)."""
         x = st.front0 + st.speed0 * t + 0.5 * st.accel * t * t - st.offset
-        i, wl, wr = beam.point_weights(x)
-        _, sl, sr = beam.point_slope_weights(x)
-        left, right = S[i], S[i + 1]                                           # (B, A, n)
+        i, wl, wr, sl, sr = beam.point_weights_and_slopes(x)
+        left, right = deck.shapes[i], deck.shapes[i + 1]                    # (K, B, A, J)
         r, r_slope = roads(x)
-        return (wl[..., None] * left + wr[..., None] * right,
-                sl[..., None] * left + sr[..., None] * right,
-                st.speed0 + st.accel * t, r, r_slope), x
+        slope = sl[..., None] * left + sr[..., None] * right if damped else None
+        return ((wl[..., None] * left + wr[..., None] * right, slope, st.speed0 + st.accel * t,
+                 r, r_slope), (x,))
 
     def forces_now(state, k):
         q, qv, _, us, uvs, _ = state
@@ -189,84 +321,152 @@ def _simulate_batch(cases: list[Case]) -> list[Result]:
                                    emitted.wheel_motion(st.vehicles, us),
                                    emitted.wheel_motion(st.vehicles, uvs))
 
+    def at(chunk, j):
+        return tuple(None if part is None else part[j] for part in chunk)
+
     # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
     zeros = [np.zeros((B, v[0].shape[1])) for v in st.vehicles]
-    state = (np.zeros((B, n)), np.zeros((B, n)), None, zeros, [z.copy() for z in zeros], None)
-    k0, _ = kinematics(np.zeros((B, 1)))
+    state = (np.zeros((B, modes)), np.zeros((B, modes)), None, zeros,
+             [z.copy() for z in zeros], None)
+    k0, where = (at(part, 0) for part in kinematics(st.times[None, :, :1]))
     forces = forces_now(state, k0)
     qa, uas = emitted.initial_accelerations(beam.dx_m, st.mu, st.P0, st.vehicles, k0, forces)
     state = (*state[:2], qa, *state[3:5], uas)
     steps = int(st.steps.max())
-    record = _Recorder(st, S, beam, B, st.P0.shape[1], steps)
-    record(0, np.zeros((B, 1)), state[0], forces, k0, np.zeros(B, int))
+    record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan)
+    record(0, state[0], forces, k0, where, np.zeros(B, int))
     theta_beta_gamma = (scheme.theta, scheme.beta, scheme.gamma)
-    for step in range(1, steps + 1):
-        t_theta = (step - 1) * st.dt + st.h
-        k, x = kinematics(t_theta)
-        state, forces, iterations = emitted.step(
-            theta_beta_gamma, st.h, st.dt, beam.dx_m, st.c, st.k, st.P0, st.kt, st.ct,
-            st.uplift, st.vehicles, prepared, state, k, forces > 0)
-        if iterations.max() > emitted.MAX_ACTIVE_SET_ITERATIONS:
-            b = int(np.argmax(iterations))
-            axle = int(np.argmax(forces[b] <= 0))
-            raise ConvergenceError(
-                f"the contact set did not settle at t = {float(t_theta[b, 0]):.6g} s in "
-                f"scenario {b + 1} ({describe_axle(systems[b], axle)}, x = {x[b, axle]:.4g} m):"
-                f" it kept changing after {emitted.MAX_ACTIVE_SET_ITERATIONS} iterations")
-        k1 = k if scheme.theta == 1 else kinematics(step * st.dt)[0]  # t_{n+θ} is t_{n+1}
-        record(step, step * st.dt, state[0], forces_now(state, k1), k1, iterations)
-    return [assemble(system, record.peaks(b, system), dt_rule=case.dt_rule, solver="batched")
-            for b, (system, case) in enumerate(zip(systems, cases, strict=True))]
+    dts = np.stack([step_lengths(t) for t in st.times])
+    dt = prepared = None
+    for first in range(1, steps + 1, KINEMATICS_CHUNK):
+        chunk = range(first, min(first + KINEMATICS_CHUNK, steps + 1))
+        starts = st.times[:, first - 1:chunk.stop - 1]
+        ahead = kinematics((starts + scheme.theta * dts[:, first - 1:chunk.stop - 1]).T[..., None])
+        ends = kinematics(st.times[:, first:chunk.stop].T[..., None]) if scheme.theta != 1 \
+            else ahead  # else t_{n+θ} is t_{n+1}
+        for j, step in enumerate(chunk):
+            if dt is None or np.any(dts[:, step - 1:step] != dt):  # a new step length
+                dt = dts[:, step - 1:step]
+                h = scheme.theta * dt
+                prepared = emitted.prepare(scheme.beta, scheme.gamma, h, st.mu, st.c, st.k,
+                                           st.vehicles, st.P0)
+            k, where = at(ahead[0], j), at(ahead[1], j)
+            state, forces, iterations = emitted.step(
+                theta_beta_gamma, h, dt, beam.dx_m, st.c, st.k, st.P0, st.kt, st.ct,
+                st.uplift, st.vehicles, prepared, state, k, forces > 0)
+            if iterations.max() > emitted.MAX_ACTIVE_SET_ITERATIONS:
+                b = int(np.argmax(iterations))
+                axle = int(np.argmax(forces[b] <= 0))
+                raise ConvergenceError(
+                    f"the contact set did not settle at t = "
+                    f"{float(st.times[b, step - 1] + h[b, 0]):.6g} s in scenario {b + 1} "
+                    f"({describe_axle(systems[b], axle)}, x = {where[0][b, axle]:.4g} m): it "
+                    f"kept changing after {emitted.MAX_ACTIVE_SET_ITERATIONS} iterations")
+            k, where = at(ends[0], j), at(ends[1], j)
+            forces = forces_now(state, k)
+            record(step, state[0], forces, k, where, iterations)
+    return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
+            for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
 
 
 class _Recorder:
-    """Running maxima of the dynamic and static moment fields, mid-span and contact records."""
+    """What a run keeps per step, and the maxima, mid-span and contact records drawn from it.
 
-    def __init__(self, st: _Stack, S: np.ndarray, beam, B: int, A: int, steps: int):
-        self.st, self.S, self.dx = st, S, beam.dx_m
-        self.mid = midspan_unknown(beam)
-        self.best = np.full(B, -np.inf)
-        self.node = np.zeros(B, int)
-        self.t_max = np.zeros(B)
-        self.static = np.full(B, -np.inf)
-        self.single = np.full(B, -np.inf)
+    The dynamic moment is Σ_j≤J m_j S_j (q_j − p_j/k_j) plus the static moment of the tyre
+    forces (m_j the moment stencil's eigenvalues, p_j the modal load): the first J modes'
+    dynamic part over the static field of all modes; with J = N − 1 it is S (m ⊙ q). Per step
+    the run keeps the J coefficients, the forces and the axle positions; at the end (``peaks``)
+    the moment is evaluated at the loaded nodes of every step (a lower bound of its maximum)
+    and bounded above by the static part's maximum, which lies at a loaded node, plus
+    √(2/N) Σ_j |m_j (q_j − p_j/k_j)|; only the steps whose bound exceeds the run's best
+    loaded-node value are evaluated on every node. Static maxima lie at the loaded nodes.
+    """
+
+    def __init__(self, st: _Stack, deck: _Deck, beam, B: int, A: int, steps: int,
+                 midspan: bool):
+        self.st, self.deck, self.beam = st, deck, beam
+        self.mid = midspan_unknown(beam) if midspan else None
+        self.modal = np.zeros((steps + 1, B, deck.modes))
+        self.forces = np.zeros((steps + 1, B, A))
+        self.x = np.zeros((steps + 1, B, A))
         self.off = np.zeros((steps + 1, B, A), bool)
         self.iterations = np.zeros((steps + 1, B), int)
-        self.midspan = np.zeros((3, steps + 1, B))
+        self.deflection = np.zeros((steps + 1, B)) if self.mid is not None else None
 
-    def __call__(self, step, t, q, forces, k, iterations):
-        st = self.st
-        live = step <= st.steps
-        psi = k[0]
-        fields = [q, -np.einsum("ban,ba->bn", psi, st.P0) / (self.dx * st.k)]  # + static
-        if not st.single.all():  # the first vehicle alone, for daf_single
-            fields.append(-np.einsum("ban,ba->bn", psi, st.P0 * st.single) / (self.dx * st.k))
-        # S is the orthonormal DST-I: each moment field costs one O(n log n) transform
-        moments, static, *single = np.split(scipy.fft.dst(
-            np.concatenate(fields) * np.tile(st.m, (len(fields), 1)), type=1, norm="ortho",
-            axis=1), len(fields))
-        single = single[0] if single else static
-        node = np.argmax(moments, axis=1)
-        peak = moments[np.arange(len(node)), node]
-        better = live & (peak > self.best)
-        self.best = np.where(better, peak, self.best)
-        self.node = np.where(better, node, self.node)
-        self.t_max = np.where(better, t[:, 0], self.t_max)
-        self.static = np.where(live, np.maximum(self.static, static.max(axis=1)), self.static)
-        self.single = np.where(live, np.maximum(self.single, single.max(axis=1)), self.single)
+    def __call__(self, step, q, forces, k, where, iterations):
+        st, deck = self.st, self.deck
+        self.modal[step] = st.m * (q + np.einsum("baj,ba->bj", k[0], forces) / (deck.dx * st.k))
+        self.forces[step], self.x[step] = forces, where[0]
         self.off[step] = forces <= 0.0
         self.iterations[step] = iterations
-        if self.mid is not None:
-            self.midspan[:, step] = (q @ self.S[self.mid], moments[:, self.mid],
-                                     static[:, self.mid])
+        if self.deflection is not None:
+            self.deflection[step] = q @ deck.shapes[self.mid]
 
-    def peaks(self, b: int, system: CoupledSystem) -> Peaks:
-        n = int(self.st.steps[b]) + 1
-        t = np.arange(n) * float(self.st.dt[b, 0])
-        midspan = {} if self.mid is None else dict(zip(
-            ("deflection", "moment", "static_moment"), self.midspan[:, :n, b], strict=True))
-        if midspan:
-            midspan = {"t": t, **midspan}
-        return Peaks(float(self.best[b]), int(self.node[b]), float(self.t_max[b]),
-                     float(self.static[b]), float(self.single[b]), t, self.off[:n, b],
-                     self.iterations[:n, b], midspan)
+    def _at_loads(self, steps: slice):
+        """Per step and scenario: the dynamic moment's best loaded-node value and node, its
+        upper bound, the two static maxima and, at mid-span, dynamic and static moment."""
+        st, deck = self.st, self.deck
+        modal, forces = self.modal[steps], self.forces[steps]                # (S, B, ·)
+        S, B, A = forces.shape
+        i, wl, wr = (a.reshape(S * B, A) for a in self.beam.point_weights(self.x[steps]))
+        loads = np.concatenate([forces.reshape(S * B, A, 1),
+                                np.broadcast_to(np.stack([st.P0, st.P0 * st.single], -1),
+                                                (S, B, A, 2)).reshape(S * B, A, 2)], axis=2)
+        nodes, order, moments = deck.static_moment_at_loads(i, wl, wr, loads)
+        modal = modal.reshape(S * B, -1)
+        dynamic = np.einsum("bpj,bj->bp", deck.shapes[nodes], modal) + moments[:, :, 0]
+        best = np.argmax(dynamic, axis=1)
+        rows = np.arange(S * B)
+        upper = (np.maximum(moments[:, :, 0].max(axis=1), 0.0)
+                 + deck.local * np.abs(loads[:, :, 0]).sum(axis=1)
+                 + np.sqrt(2 / self.beam.elements) * np.abs(modal).sum(axis=1))
+        statics = np.maximum(moments[:, :, 1:].max(axis=1), 0.0)
+        out = [dynamic[rows, best], nodes[rows, best], upper, statics[:, 0], statics[:, 1]]
+        if self.mid is not None:
+            influence = deck.influence(np.full((S * B, 1), self.mid), nodes)[:, 0]
+            mid = np.einsum("bq,bqk->bk", influence, np.concatenate(
+                [np.take_along_axis(np.concatenate([wl, wr], 1), order, 1)[..., None]
+                 * np.take_along_axis(np.concatenate([loads[:, :, :2]] * 2, 1), order[..., None],
+                                      1)], 1))
+            out += [modal @ deck.shapes[self.mid] + mid[:, 0], mid[:, 1]]
+        return [a.reshape(S, B) for a in out]
+
+    def peaks(self) -> list[Peaks]:
+        """Maxima over nodes and steps, per scenario, with the records."""
+        st, deck, t = self.st, self.deck, self.st.times.T                   # (S + 1, B)
+        live = np.arange(len(t))[:, None] <= st.steps
+        parts = [self._at_loads(slice(a, a + 32)) for a in range(0, len(t), 32)]
+        lower, node, upper, static, single, *mid = (np.concatenate(p) for p in zip(*parts,
+                                                                                    strict=True))
+        lower, upper = np.where(live, lower, -np.inf), np.where(live, upper, -np.inf)
+        columns = np.arange(lower.shape[1])
+        run = np.argmax(lower, axis=0)
+        best, node, t_max = lower[run, columns], node[run, columns], t[run, columns]
+        steps, scenarios = np.nonzero(upper > best)  # the steps that may beat it
+        found = []
+        for start in range(0, len(steps), 4096):
+            s, b = steps[start:start + 4096], scenarios[start:start + 4096]
+            i, wl, wr = self.beam.point_weights(self.x[s, b])
+            field = deck.modal_field(self.modal[s, b]) + deck.static_moment(
+                deck.nodal_forces(i, wl, wr, self.forces[s, b]))
+            peak_node = np.argmax(field, axis=1)
+            found.append((s, b, field[np.arange(len(s)), peak_node], peak_node))
+        if found:
+            s, b, peak, peak_node = (np.concatenate(parts) for parts in zip(*found, strict=True))
+            order = np.lexsort((s, -peak, b))  # per scenario: the largest, then the earliest
+            first = order[np.r_[True, b[order][1:] != b[order][:-1]]]
+            better = first[peak[first] > best[b[first]]]
+            best[b[better]], node[b[better]] = peak[better], peak_node[better]
+            t_max[b[better]] = t[s[better], b[better]]
+        static = np.where(live, static, -np.inf).max(axis=0)
+        single = np.where(live, single, -np.inf).max(axis=0)
+        out = []
+        for b in range(len(best)):
+            n = int(st.steps[b]) + 1
+            midspan = {} if self.mid is None else {
+                "t": t[:n, b], "deflection": self.deflection[:n, b], "moment": mid[0][:n, b],
+                "static_moment": mid[1][:n, b]}
+            out.append(Peaks(float(best[b]), int(node[b]), float(t_max[b]), float(static[b]),
+                             float(single[b]), t[:n, b], self.off[:n, b],
+                             self.iterations[:n, b], midspan))
+        return out

@@ -220,8 +220,7 @@ class Beam:
         and i+1 are always unknowns; the weight of a support node (y = 0), and both weights of a
         point outside [0, L], are zero. The value at x is w_i y[i] + w_{i+1} y[i+1].
         """
-        node, xi, on_span = self._element(x_m)
-        return self._on_unknowns(node, np.where(on_span, 1 - xi, 0.0), np.where(on_span, xi, 0.0))
+        return self.point_weights_and_slopes(x_m)[:3]
 
     def point_slope_weights(self, x_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """d/dx of point_weights, (i, w_i', w_{i+1}') in 1/m: the deck slope y' under a wheel.
@@ -229,9 +228,16 @@ class Beam:
         The slope of the interpolated deck is (y_{n+1} - y_n)/Δx, with y = 0 at a support node,
         as the convective rate v y' of the tyre force needs (DESIGN §5); zero off [0, L].
         """
-        node, _, on_span = self._element(x_m)
+        i, _, _, sl, sr = self.point_weights_and_slopes(x_m)
+        return i, sl, sr
+
+    def point_weights_and_slopes(self, x_m) -> tuple[np.ndarray, ...]:
+        """(i, w_i, w_{i+1}, w_i', w_{i+1}'): ``point_weights`` and ``point_slope_weights``."""
+        node, xi, on_span = self._element(x_m)
         rate = np.where(on_span, 1 / self.dx_m, 0.0)
-        return self._on_unknowns(node, -rate, rate)
+        index, wl, wr = self._on_unknowns(node, np.where(on_span, 1 - xi, 0.0),
+                                          np.where(on_span, xi, 0.0))
+        return (index, wl, wr, *self._on_unknowns(node, -rate, rate)[1:])
 
     def load_vector(self, x_m, force_n) -> np.ndarray:
         """Nodal load intensities f (N/m, upward positive) of point forces F at x.

@@ -5,26 +5,35 @@ Tables: ``[bridge]`` (``preset`` or ``span``, ``E``, ``I``, ``mass``; ``damping_
 preset override it), ``[road]`` (see ``road.road_from_table``), one ``[[vehicles]]`` table per
 vehicle (``model``, ``speed``, ``x0``, ``acceleration``, ``params``) and ``[solver]``
 (``scheme``, ``dt`` or ``steps_per_crossing`` or the automatic rule's ``travel_per_step``,
-``uplift``, ``free_vibration``, ``method``).
+``adaptive_step``: apply the Δt rule to the vehicles on the bridge only, ``uplift``,
+``free_vibration``, ``method``, ``modes``: the batched solver's integrated sine modes, the
+others following statically).
 SI units throughout: m, Pa, m⁴, kg/m, m/s, m/s², s.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from ..modelgen.errors import InputError, require_keys, require_number
 from .bridge import PRESETS, Beam, beam_from_preset
 from .coupling import CoupledSystem
 from .events import Crossing, Event
 from .integrators import (
+    AUTO_STEPS_PER_PERIOD,
     AUTO_TRAVEL_PER_STEP_M,
     Scheme,
+    adaptive_time_axis,
     check_stable,
     choose_time_step,
     scheme_named,
+    time_axis,
 )
 from .road import road_from_table
 from .vehicles import load_vehicle
@@ -34,8 +43,8 @@ BRIDGE_KEYS = {"span": "span_m", "E": "youngs_modulus_pa", "I": "inertia_m4",
                "damping": "damping", "elements": "elements", "stencil": "stencil",
                "moment_stencil": "moment_stencil", "section_height": "section_height_m"}
 VEHICLE_KEYS = {"model", "speed", "x0", "acceleration", "params"}
-SOLVER_KEYS = {"scheme", "dt", "steps_per_crossing", "travel_per_step", "uplift",
-               "free_vibration", "method"}
+SOLVER_KEYS = {"scheme", "dt", "steps_per_crossing", "travel_per_step", "adaptive_step",
+               "uplift", "free_vibration", "method", "modes"}
 METHODS = ("reference", "newton", "batched")
 
 
@@ -48,8 +57,22 @@ class Case:
     scheme: Scheme
     dt_s: float
     dt_rule: str
+    times_s: np.ndarray | None  # the time grid when it is not uniform (adaptive_step)
     uplift: bool
     method: str
+    modes: int | None = None  # integrated sine modes of the batched solver; None: all N − 1
+    solver: dict = dataclasses.field(default_factory=dict)  # the [solver] table it came from
+
+    def with_event(self, event: Event) -> Case:
+        """The case for another event (speeds, positions), its time grid by the same rule."""
+        return dataclasses.replace(self, event=event, **dict(zip(
+            ("dt_s", "dt_rule", "times_s"),
+            time_grid(self.beam, event, self.scheme, self.uplift, self.solver), strict=True)))
+
+    def time_axis_s(self) -> np.ndarray:
+        """t_0 = 0 … t_n (s): the adaptive grid, or steps of ``dt_s`` to the event's end."""
+        return self.times_s if self.times_s is not None else time_axis(self.event.duration_s,
+                                                                        self.dt_s)
 
 
 def beam_from_table(table: dict) -> Beam:
@@ -103,17 +126,87 @@ def case_from_dict(raw: dict, base: Path = Path(".")) -> Case:
     method = solver.get("method", "reference")
     if method not in METHODS:
         raise InputError("solver.method", method, f"one of {list(METHODS)}")
-    highest_hz = max(float(c.vehicle.natural_frequencies_hz.max(initial=0.0)) for c in crossings)
-    dt, rule = choose_time_step(
-        dt_s=solver.get("dt"), steps_per_crossing=solver.get("steps_per_crossing"),
-        crossing_times_s=[event.exit_time_of(c) - c.time_to_reach_m(0.0) for c in crossings],
-        max_speed_m_s=event.max_speed_m_s, highest_vehicle_hz=highest_hz, element_m=beam.dx_m,
-        travel_per_step_m=require_number("solver.travel_per_step",
-                                         solver.get("travel_per_step", AUTO_TRAVEL_PER_STEP_M),
-                                         low=0, low_open=True, high=beam.dx_m))
-    check_stable(scheme, dt, CoupledSystem(beam, event, scheme, dt, uplift)
+    modes = solver.get("modes")
+    if modes is not None:
+        if method != "batched":
+            raise InputError("solver.modes", modes, "absent unless solver.method = 'batched' "
+                             "(the reference and newton solvers integrate every mode)")
+        if isinstance(modes, bool) or not isinstance(modes, int) \
+                or not 1 <= modes <= beam.elements - 1:
+            raise InputError("solver.modes", modes, f"an integer 1…{beam.elements - 1} "
+                             "(the beam's N − 1 sine modes)")
+    return Case(beam, event, scheme, *time_grid(beam, event, scheme, uplift, solver), uplift,
+                method, modes, solver=dict(solver))
+
+
+def time_grid(beam: Beam, event: Event, scheme: Scheme, uplift: bool,
+              solver: dict) -> tuple[float, str, np.ndarray | None]:
+    """Δt (the smallest step, s), the rule that set it and the adaptive grid (or None) of a
+    ``[solver]`` table: ``dt``, ``steps_per_crossing``, ``travel_per_step``, ``adaptive_step``.
+    """
+    rule_inputs = step_rule(beam, solver)
+    adaptive = solver.get("adaptive_step", False)
+    if not isinstance(adaptive, bool):
+        raise InputError("solver.adaptive_step", adaptive, "true (the step resolves the "
+                         "vehicles on the bridge only) or false")
+    if adaptive and rule_inputs["dt_s"] is not None:
+        raise InputError("solver.adaptive_step", adaptive, "false when solver.dt is given (a "
+                         "fixed step), or omit solver.dt")
+    times = None
+    if adaptive:
+        times, dt, rule = adaptive_grid(beam, event, rule_inputs)
+        largest = float(np.diff(times).max())
+    else:
+        dt, rule = choose_time_step(
+            crossing_times_s=[_crossing_time_s(event, c) for c in event.crossings],
+            max_speed_m_s=event.max_speed_m_s, highest_vehicle_hz=max(
+                _highest_hz(c) for c in event.crossings), **rule_inputs)
+        largest = dt
+    check_stable(scheme, largest, CoupledSystem(beam, event, scheme, dt, uplift)
                  .highest_frequency_rad_s)
-    return Case(beam, event, scheme, dt, rule, uplift, method)
+    return dt, rule, times
+
+
+
+def _highest_hz(crossing: Crossing) -> float:
+    return float(crossing.vehicle.natural_frequencies_hz.max(initial=0.0))
+
+
+def _crossing_time_s(event: Event, crossing: Crossing) -> float:
+    return event.exit_time_of(crossing) - crossing.time_to_reach_m(0.0)
+
+
+def step_rule(beam: Beam, solver: dict) -> dict:
+    """The ``choose_time_step`` arguments of a ``[solver]`` table, validated."""
+    return {"dt_s": solver.get("dt"), "steps_per_crossing": solver.get("steps_per_crossing"),
+            "element_m": beam.dx_m,
+            "travel_per_step_m": require_number(
+                "solver.travel_per_step", solver.get("travel_per_step", AUTO_TRAVEL_PER_STEP_M),
+                low=0, low_open=True, high=beam.dx_m)}
+
+
+def adaptive_grid(beam: Beam, event: Event, rule_inputs: dict):
+    """The time grid of ``solver.adaptive_step``: each vehicle's step (by the case's rule, for
+    that vehicle alone) while it can act on the bridge; otherwise the largest of those steps,
+    at most 1/20 of the beam's first period. Returns the grid, its smallest step and the rule.
+    """
+    windows, rules = [], []
+    for crossing in event.crossings:
+        exit_s = event.exit_time_of(crossing)
+        dt, rule = choose_time_step(
+            crossing_times_s=[_crossing_time_s(event, crossing)],
+            max_speed_m_s=max(crossing.speed_m_s, crossing.speed_at_m_s(exit_s)),
+            highest_vehicle_hz=_highest_hz(crossing), **rule_inputs)
+        excited = min(event.road.level_until_m, 0.0)  # the front axle may be excited from here
+        start = (crossing.time_to_reach_m(excited) - 2 * dt) if math.isfinite(excited) else 0.0
+        windows.append((start, exit_s, dt))
+        rules.append((dt, rule))
+    first_period_s = 2 * math.pi / float(beam.frequencies_rad_s[0])
+    free = min(max(dt for _, _, dt in windows), first_period_s / AUTO_STEPS_PER_PERIOD)
+    times = adaptive_time_axis(windows, event.duration_s, free)
+    dt, rule = min(rules)
+    return times, float(np.diff(times).min()), f"adaptive: {rule} while a vehicle is on the " \
+        f"bridge, larger steps otherwise ({len(times) - 1} steps)"
 
 
 def load_case(path: str | Path) -> Case:

@@ -16,6 +16,7 @@ is symmetric. Rigid-contact axles without inertia (kt = ct = 0) are moving force
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
@@ -117,6 +118,18 @@ class CoupledSystem:
     @property
     def h_s(self) -> float:
         return self.scheme.theta * self.dt_s
+
+    def with_step(self, dt_s: float) -> CoupledSystem:
+        """This system with a step of ``dt_s`` (cached: an adaptive grid has a few steps)."""
+        if dt_s == self.dt_s:
+            return self
+        if dt_s not in self._steps:
+            self._steps[dt_s] = dataclasses.replace(self, dt_s=dt_s)
+        return self._steps[dt_s]
+
+    @cached_property
+    def _steps(self) -> dict:
+        return {}
 
     def _effective(self, mass, damping, stiffness) -> np.ndarray:
         h, s = self.h_s, self.scheme

@@ -66,7 +66,7 @@ from .bridge import PRESETS
 from .case import Case
 from .coupling import CoupledSystem
 from .events import Event
-from .integrators import AUTO_TRAVEL_PER_STEP_M, check_stable, choose_time_step, time_axis
+from .integrators import time_axis
 from .results import Result
 from .road import Ramp, Sine, Smooth, Step, Table
 from .simulate import as_case, simulate, simulate_many
@@ -194,34 +194,18 @@ class WorstEvent:
 
 # -- cases at other speeds and spacings ------------------------------------------------------
 
-def _rule_arguments(case: Case) -> dict:
-    """The case's Δt rule as ``choose_time_step`` arguments, recovered from the rule it reports
-    (a ``Case`` keeps Δt and the rule's name, not the rule's inputs): a fixed Δt; a number of
-    steps per crossing; or the automatic rule, whose travel per step is Δt times the fastest
-    speed when travel set Δt, and the default 7.5 mm when the vehicle's period did."""
-    if case.dt_rule == "fixed":
-        return {"dt_s": case.dt_s, "steps_per_crossing": None}
-    if case.dt_rule.endswith("steps per crossing"):
-        return {"dt_s": None, "steps_per_crossing": int(case.dt_rule.split()[0])}
-    travel = (case.dt_s * case.event.max_speed_m_s if case.dt_rule.endswith("travel per step")
-              else AUTO_TRAVEL_PER_STEP_M)
-    return {"dt_s": None, "steps_per_crossing": None, "travel_per_step_m": travel}
+def _check_uniform(case: Case) -> None:
+    if case.times_s is not None:
+        raise InputError("solver.adaptive_step", True, "false for the critical-speed search (its "
+                         "gradient model takes steps of one Δt)")
 
 
 def with_motion(case: Case, speeds_m_s, x0s_m) -> Case:
     """The case with new vehicle speeds and initial positions, Δt by the case's own rule."""
     crossings = tuple(dataclasses.replace(c, speed_m_s=float(v), x0_m=float(x))
                       for c, v, x in zip(case.event.crossings, speeds_m_s, x0s_m, strict=True))
-    event = Event(crossings, case.event.span_m, case.event.road, case.event.free_vibration_s)
-    highest_hz = max(float(c.vehicle.natural_frequencies_hz.max(initial=0.0)) for c in crossings)
-    dt, rule = choose_time_step(
-        **_rule_arguments(case),
-        crossing_times_s=[event.exit_time_of(c) - c.time_to_reach_m(0.0) for c in crossings],
-        max_speed_m_s=event.max_speed_m_s, highest_vehicle_hz=highest_hz,
-        element_m=case.beam.dx_m)
-    check_stable(case.scheme, dt, CoupledSystem(case.beam, event, case.scheme, dt, case.uplift)
-                 .highest_frequency_rad_s)
-    return dataclasses.replace(case, event=event, dt_s=dt, dt_rule=rule)
+    return case.with_event(Event(crossings, case.event.span_m, case.event.road,
+                                 case.event.free_vibration_s))
 
 
 def _motion(case: Case, varied: tuple[Varied, ...], theta) -> tuple[list, list]:
@@ -715,6 +699,7 @@ def critical_speed(case, vehicle: int, v_min: float, v_max: float, objective: st
     """
     start = time.perf_counter()
     case = as_case(case)
+    _check_uniform(case)
     objective = _check_objective(objective)
     index = _check_vehicle(case, vehicle)
     v_min, v_max = _check_bounds("v_min, v_max", v_min, v_max, "m/s", positive=True)
@@ -831,6 +816,7 @@ def worst_event(case, varied: tuple[Varied, ...], objective: str = "daf_single",
     """
     begin = time.perf_counter()
     case = as_case(case)
+    _check_uniform(case)
     objective = _check_objective(objective)
     varied = tuple(varied)
     if not 1 <= len(varied) <= 3:

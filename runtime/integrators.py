@@ -128,3 +128,37 @@ def time_axis(duration_s: float, dt_s: float) -> np.ndarray:
     """t_0 = 0 … t_n ≥ duration with a constant step (s)."""
     steps = max(1, math.ceil(duration_s / dt_s - 1e-9))
     return np.arange(steps + 1) * dt_s
+
+
+def adaptive_time_axis(windows: list[tuple[float, float, float]], duration_s: float,
+                       free_step_s: float) -> np.ndarray:
+    """t_0 = 0 … t_n = duration with a step that resolves the vehicles on the bridge (s).
+
+    ``windows`` holds (start, end, Δt) per vehicle: from just before it can be excited (it
+    reaches the bridge, or an unevenness of the approach) until its last axle leaves the bridge,
+    after which it no longer acts on the deck. Between window edges the step is the smallest Δt
+    of the windows open there, or ``free_step_s`` when none is, shortened so that whole steps
+    end on the edge (DESIGN §6: the step may grow once the fast vehicle has left).
+    """
+    edges = sorted({0.0, duration_s, *(min(max(edge, 0.0), duration_s)
+                                       for start, end, _ in windows for edge in (start, end))})
+    pieces = [np.zeros(1)]
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        middle = 0.5 * (a + b)
+        dt = min((step for start, end, step in windows if start <= middle <= end),
+                 default=free_step_s)
+        steps = max(1, math.ceil((b - a) / dt - 1e-9))
+        pieces.append(a + (b - a) * np.arange(1, steps + 1) / steps)
+    return np.concatenate(pieces)
+
+
+def step_lengths(times_s: np.ndarray) -> np.ndarray:
+    """Δt of each step of a grid (s), equal within a run of equal steps.
+
+    Differences of t = nΔt differ from Δt by rounding; each run of steps that agree to 1e-9
+    takes the length of its first step, so that a solver prepares each step length once.
+    """
+    d = np.diff(np.asarray(times_s, float))
+    new_run = np.r_[True, np.abs(d[1:] - d[:-1]) > 1e-9 * d[1:]]
+    first = np.maximum.accumulate(np.where(new_run, np.arange(d.size), 0))
+    return d[first]

@@ -49,7 +49,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from .coupling import AxleKinematics, CoupledSystem
-from .integrators import time_axis
+from .integrators import step_lengths, time_axis
 from .reference import ConvergenceError, History, describe_axle, initial_state
 
 #: A step has converged when no residual row (N) exceeds this fraction of the largest static
@@ -259,20 +259,30 @@ class NewtonStepper:
         return f"the contact row of {describe_axle(self.system, row - fn.n_beam - fn.n_dofs)}"
 
 
-def simulate_newton(system: CoupledSystem) -> History:
-    """March the coupled system through the event, each step by semi-smooth Newton."""
-    scheme, dt, h = system.scheme, system.dt_s, system.h_s
+def simulate_newton(system: CoupledSystem, times_s: np.ndarray | None = None) -> History:
+    """March the coupled system through the event, each step by semi-smooth Newton.
+
+    ``times_s``: the time grid (s), uniform steps of ``system.dt_s`` if not given; one CasADi
+    stepper is built per distinct step.
+    """
+    scheme = system.scheme
     nb, nd = system.beam.elements - 1, system.n_dofs
-    stepper = NewtonStepper(system)
-    t = time_axis(system.event.duration_s, dt)
-    at_theta, at_step = system.axles_at(t[:-1] + h), system.axles_at(t)  # all steps at once
+    t = time_axis(system.event.duration_s, system.dt_s) if times_s is None else times_s
+    steps = step_lengths(t)
+    steppers: dict[float, NewtonStepper] = {}
+    at_theta = system.axles_at(t[:-1] + scheme.theta * steps)  # all steps at once
+    at_step = system.axles_at(t)
     (y, yv, ya), (u, uv, ua), forces = initial_state(system)
     z = np.concatenate([ya, ua, forces])
     rows = {"y": [y], "u": [u], "F": [forces], "it": [0]}
     for n in range(1, len(t)):
+        dt = steps[n - 1]
+        if dt not in steppers:
+            steppers[dt] = NewtonStepper(system.with_step(dt))
+        stepper, h = steppers[dt], system.with_step(dt).h_s
         kinematics = kinematics_row(at_theta, n - 1)
         predictors = (*scheme.predict(y, yv, ya, h), *scheme.predict(u, uv, ua, h))
-        p = step_parameters(system, predictors, kinematics, out=stepper.p)
+        p = step_parameters(stepper.system, predictors, kinematics, out=stepper.p)
         z, iterations = stepper.solve(z, p, t[n], kinematics)
         y, yv, ya = scheme.advance(y, yv, ya, z[:nb], dt)
         u, uv, ua = scheme.advance(u, uv, ua, z[nb:nb + nd], dt)

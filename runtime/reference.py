@@ -14,7 +14,7 @@ import numpy as np
 import scipy.linalg
 
 from .coupling import CoupledSystem
-from .integrators import time_axis
+from .integrators import step_lengths, time_axis
 
 #: Forces agree when they change by less than this fraction of the largest static axle load.
 FORCE_TOLERANCE = 1e-10
@@ -84,16 +84,23 @@ def trial_and_error(system: CoupledSystem, predictors, forces, kinematics, t_s: 
         f"after {MAX_ITERATIONS} iterations")
 
 
-def simulate_reference(system: CoupledSystem) -> History:
-    """March the coupled system through the event with trial-and-error tyre forces."""
-    scheme, dt, h = system.scheme, system.dt_s, system.h_s
-    t = time_axis(system.event.duration_s, dt)
+def simulate_reference(system: CoupledSystem, times_s: np.ndarray | None = None) -> History:
+    """March the coupled system through the event with trial-and-error tyre forces.
+
+    ``times_s``: the time grid (s), uniform steps of ``system.dt_s`` if not given.
+    """
+    scheme = system.scheme
+    t = time_axis(system.event.duration_s, system.dt_s) if times_s is None else times_s
     (y, yv, ya), (u, uv, ua), forces = initial_state(system)
     rows = {"y": [y], "u": [u], "F": [forces], "it": [0]}
+    dts = step_lengths(t)
     for n in range(1, len(t)):
+        dt = dts[n - 1]
+        step = system.with_step(dt)
+        h = step.h_s
         predictors = (*scheme.predict(y, yv, ya, h), *scheme.predict(u, uv, ua, h))
         ya_t, ua_t, forces, iterations = trial_and_error(
-            system, predictors, forces, system.axles_at(t[n - 1] + h), t[n])
+            step, predictors, forces, system.axles_at(t[n - 1] + h), t[n])
         y, yv, ya = scheme.advance(y, yv, ya, ya_t, dt)
         u, uv, ua = scheme.advance(u, uv, ua, ua_t, dt)
         rows["y"].append(y)

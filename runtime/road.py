@@ -6,6 +6,7 @@ the rate dr/dt = v r'(x_i). Each profile gives both, vectorised over positions x
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +17,9 @@ from ..modelgen.errors import InputError, require_keys, require_number
 @dataclass(frozen=True)
 class Smooth:
     """A perfectly smooth road, r = 0."""
+
+    #: r = 0 and r' = 0 for every x below this (m): a vehicle there is not excited.
+    level_until_m = math.inf
 
     def elevation_m(self, x_m) -> np.ndarray:
         return np.zeros_like(np.asarray(x_m, float))
@@ -44,6 +48,10 @@ class Sine:
         require_number("span_m", self.span_m, low=0.0, low_open=True)
         if self.extent not in ("bridge", "everywhere"):
             raise InputError("extent", self.extent, "'bridge' or 'everywhere'")
+
+    @property
+    def level_until_m(self) -> float:
+        return 0.0 if self.extent == "bridge" else -math.inf
 
     def _on(self, x: np.ndarray) -> np.ndarray:
         if self.extent == "everywhere":
@@ -74,6 +82,10 @@ class Ramp:
         require_number("end_m", self.end_m, low=self.start_m, low_open=True)
         require_number("height_m", self.height_m)
 
+    @property
+    def level_until_m(self) -> float:
+        return self.start_m
+
     def elevation_m(self, x_m) -> np.ndarray:
         x = np.asarray(x_m, float)
         rise = np.clip((x - self.start_m) / (self.end_m - self.start_m), 0.0, 1.0)
@@ -99,6 +111,10 @@ class Step:
     def __post_init__(self):
         require_number("at_m", self.at_m)
         require_number("height_m", self.height_m)
+
+    @property
+    def level_until_m(self) -> float:
+        return self.at_m
 
     def elevation_m(self, x_m) -> np.ndarray:
         x = np.asarray(x_m, float)
@@ -127,6 +143,10 @@ class Table:
             raise InputError("r_m", self.r_m, f"{x.size} elevations (m), one for each x_m")
         object.__setattr__(self, "x_m", tuple(x.tolist()))
         object.__setattr__(self, "r_m", tuple(r.tolist()))
+
+    @property
+    def level_until_m(self) -> float:
+        return self.x_m[0] if self.r_m[0] == 0 else -math.inf
 
     def elevation_m(self, x_m) -> np.ndarray:
         return np.interp(np.asarray(x_m, float), self.x_m, self.r_m)

@@ -44,9 +44,9 @@ def _simulate(case: Case, keep_history: bool) -> Result:
     if case.method == "newton":
         from .newton import simulate_newton
 
-        history = simulate_newton(system)
+        history = simulate_newton(system, case.times_s)
     else:
-        history = simulate_reference(system)
+        history = simulate_reference(system, case.times_s)
     return evaluate(system, history, dt_rule=case.dt_rule, solver=case.method,
                     keep_history=keep_history)
 
@@ -58,13 +58,14 @@ def structure_key(case: Case) -> tuple:
             tuple(c.vehicle.module.__name__ for c in case.event.crossings))
 
 
-def simulate_many(cases: list[Case | dict | str | Path], *,
-                  batch_size: int = 128) -> list[Result]:
+def simulate_many(cases: list[Case | dict | str | Path], *, batch_size: int = 128,
+                  midspan: bool = True) -> list[Result]:
     """Run many scenarios through the batched runtime; results in the order given.
 
     Cases are grouped by structure, then sorted by their number of time steps and cut into
     batches of at most ``batch_size``, so that a batch does not keep stepping scenarios that
-    have long finished while one slow crossing goes on.
+    have long finished while one slow crossing goes on. ``midspan``: keep the mid-span
+    histories.
     """
     from .batched import simulate_batch
 
@@ -74,10 +75,10 @@ def simulate_many(cases: list[Case | dict | str | Path], *,
         groups.setdefault(structure_key(case), []).append(i)
     results: list[Result | None] = [None] * len(cases)
     for members in groups.values():
-        members.sort(key=lambda i: cases[i].event.duration_s / cases[i].dt_s)
+        members.sort(key=lambda i: len(cases[i].time_axis_s()))
         for start in range(0, len(members), batch_size):
             batch = members[start:start + batch_size]
-            for i, result in zip(batch, simulate_batch([cases[i] for i in batch]),
-                                 strict=True):
+            for i, result in zip(batch, simulate_batch([cases[i] for i in batch],
+                                                       midspan=midspan), strict=True):
                 results[i] = result
     return results

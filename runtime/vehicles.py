@@ -194,6 +194,8 @@ class VehicleModel:
 
     def with_parameters(self, overrides: dict, field: str = "params") -> VehicleModel:
         """The same model with some parameters changed by name (validated)."""
+        if not overrides:
+            return self
         values = self.parameters
         for key, value in overrides.items():
             if key not in values:

@@ -34,6 +34,7 @@ def batches(draw):
     two = draw(st.booleans())
     elements = draw(st.sampled_from([20, 30]))
     scheme = draw(st.sampled_from(["newmark", "wilson"]))
+    adaptive = draw(st.booleans())
     cases = []
     for _ in range(draw(st.integers(2, 4))):
         vehicles = [{"model": model, "speed": draw(st.floats(8.0, 35.0)),
@@ -48,8 +49,8 @@ def batches(draw):
                        "damping": draw(st.sampled_from(["mass", "modal", "none"]))},
             "road": draw(roads),
             "vehicles": vehicles,
-            "solver": {"scheme": scheme, "steps_per_crossing": draw(st.integers(150, 250)),
-                       "uplift": draw(st.booleans())},
+            "solver": {"scheme": scheme, "steps_per_crossing": draw(st.integers(200, 300)),
+                       "uplift": draw(st.booleans()), "adaptive_step": adaptive},
         }))
     return cases
 
@@ -112,3 +113,83 @@ def test_committed_batched_steps_are_current():
         path = folder / f"{batched_module_name(slots)}.py"
         assert path.read_text() == render_batched(slots), \
             f"{path.name} is stale: run `vbigen generate --builtins`"
+
+
+def paper_case(modes=None, **solver):
+    """The paper truck on paper-15 at 40 elements, sine road, 30 m/s; batched."""
+    return case_from_dict({
+        "bridge": {"preset": "paper-15", "elements": 40},
+        "road": {"profile": "sine", "amplitude": 0.01, "wavelength": 5.0},
+        "vehicles": [{"model": "paper-truck", "speed": 30.0}],
+        "solver": {"method": "batched", "steps_per_crossing": 400, **solver,
+                   **({"modes": modes} if modes else {})}})
+
+
+def test_all_modes_is_the_full_model():
+    """solver.modes = N − 1 is the default: the same numbers to rounding."""
+    (full,), (every,) = simulate_batch([paper_case()]), simulate_batch([paper_case(39)])
+    assert every.max_moment_n_m == pytest.approx(full.max_moment_n_m, rel=1e-12)
+
+
+def test_truncated_modes_converge_to_the_full_model():
+    """The modes above J follow the forces statically; the DAF error falls to ~1e-4 by J = 4.
+
+    The static part carries all modes exactly, so what is left is the dynamic response of modes
+    whose frequency is far above the loading's: measured 1e-4 on the paper's cases. Leaving out
+    the static correction instead would miss Σ_j>J 1/j² ≈ 1/J of the moment (percent).
+    """
+    (full,) = simulate_batch([paper_case()])
+    errors = {J: abs(simulate_batch([paper_case(J)])[0].daf / full.daf - 1) for J in (2, 4, 8)}
+    assert errors[8] <= 5e-4 and errors[4] <= 5e-4, errors
+    assert abs(simulate_batch([paper_case(1)])[0].cop - full.cop) <= 0.05
+
+
+@pytest.mark.parametrize("moment_stencil", [3, 5])
+def test_static_moments_are_the_fd_beams(moment_stencil):
+    """The batched static moment of nodal forces equals EI D2 K⁻¹ f of the FD beam, on every
+    node and at the loaded nodes (axles sharing nodes included); 1e-9 is the solve's rounding
+    (condition number of K ~ N⁴)."""
+    from vbigen.runtime.batched import _Deck
+    from vbigen.runtime.bridge import beam_from_preset
+
+    beam = beam_from_preset("paper-15", elements=60, moment_stencil=moment_stencil)
+    deck = _Deck(beam, 8)
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-2.0, 17.0, (20, 6))
+    x[:, 3] = x[:, 1]           # two axles on one point
+    x[:, 4] = x[:, 1] + 0.05    # and a third within the same element
+    forces = rng.uniform(0.0, 1e5, (20, 6))
+    i, wl, wr = beam.point_weights(x)
+    field = deck.static_moment(deck.nodal_forces(i, wl, wr, forces))
+    solve = beam.moment_matrix() @ np.linalg.inv(beam.stiffness_matrix())
+    for b in range(len(x)):
+        exact = solve @ beam.load_vector(x[b], forces[b])
+        assert np.allclose(field[b], exact, rtol=0, atol=1e-9 * np.abs(exact).max())
+    nodes, _, at_loads = deck.static_moment_at_loads(i, wl, wr, forces[..., None])
+    assert np.allclose(at_loads[..., 0], np.take_along_axis(field, nodes, axis=1), rtol=1e-12)
+    assert np.allclose(np.maximum(at_loads[..., 0].max(axis=1), 0), field.max(axis=1))
+
+
+def test_batched_needs_the_five_point_beam_stencil():
+    case = case_from_dict({"bridge": {"preset": "paper-15", "elements": 20, "stencil": 7},
+                           "vehicles": [{"model": "sprung-mass", "speed": 20.0}],
+                           "solver": {"method": "batched", "steps_per_crossing": 100}})
+    with pytest.raises(InputError) as error:
+        simulate_batch([case])
+    assert error.value.field == "cases[1].bridge.stencil"
+
+
+@pytest.mark.parametrize("solver, field", [
+    ({"method": "batched", "modes": 0}, "solver.modes"),
+    ({"method": "batched", "modes": 20}, "solver.modes"),
+    ({"method": "batched", "modes": 2.5}, "solver.modes"),
+    ({"method": "reference", "modes": 4}, "solver.modes"),
+    ({"adaptive_step": "yes"}, "solver.adaptive_step"),
+    ({"adaptive_step": True, "dt": 1e-3}, "solver.adaptive_step"),
+])
+def test_bad_solver_keys_are_refused(solver, field):
+    with pytest.raises(InputError) as error:
+        case_from_dict({"bridge": {"preset": "paper-15", "elements": 20},
+                        "vehicles": [{"model": "sprung-mass", "speed": 20.0}],
+                        "solver": solver})
+    assert error.value.field == field

@@ -1,0 +1,66 @@
+"""The adaptive time grid (DESIGN §6): each vehicle resolved while it is on the bridge only."""
+
+import numpy as np
+import pytest
+from vbigen.runtime.case import case_from_dict
+from vbigen.runtime.integrators import adaptive_time_axis, step_lengths
+from vbigen.runtime.simulate import simulate
+
+TRAVEL_M = 0.05
+
+
+def congestion(adaptive=True, method="reference", road=None):
+    """A 25 m/s leader and a 1.5 m/s follower 20 m behind on 15 m: the follower is slow."""
+    return case_from_dict({
+        "bridge": {"preset": "paper-15", "elements": 20},
+        "road": road or {"profile": "sine", "amplitude": 0.01, "wavelength": 5.0},
+        "vehicles": [{"model": "quarter-car", "speed": 25.0},
+                     {"model": "quarter-car", "speed": 1.5, "x0": -20.0}],
+        "solver": {"travel_per_step": TRAVEL_M, "adaptive_step": adaptive, "method": method}})
+
+
+def test_grid_resolves_each_vehicle_on_the_bridge():
+    case = congestion()
+    t = case.time_axis_s()
+    dt = np.diff(t)
+    assert t[0] == 0 and t[-1] == pytest.approx(case.event.duration_s, rel=1e-12)
+    assert np.all(dt > 0)
+    middle = t[:-1] + dt / 2
+    x = case.event.axle_positions_m(middle)
+    for vehicle, crossing in enumerate(case.event.crossings):
+        on = ((x[:, case.event.axle_vehicle == vehicle] >= 0)
+              & (x[:, case.event.axle_vehicle == vehicle] <= case.event.span_m)).any(axis=1)
+        limit = min(TRAVEL_M / crossing.speed_m_s,
+                    1 / (20 * crossing.vehicle.natural_frequencies_hz.max()))
+        assert dt[on].max() <= limit * (1 + 1e-9)
+    assert case.dt_s == pytest.approx(dt.min(), rel=1e-12)
+    assert len(t) < 0.6 * case.event.duration_s / case.dt_s  # the step grew
+
+
+def test_a_road_uneven_before_the_bridge_is_resolved_from_the_start():
+    """A ramp on the approach excites the follower long before it reaches the bridge."""
+    case = congestion(road={"profile": "ramp", "start": -15.0, "end": -14.0, "height": 0.01})
+    dt = np.diff(case.time_axis_s())
+    assert dt.max() <= TRAVEL_M / 1.5 * (1 + 1e-9)
+
+
+def test_solvers_agree_on_an_adaptive_grid():
+    """Newton against the reference on the same variable grid (tolerance as test_newton)."""
+    reference, newton = simulate(congestion()), simulate(congestion(method="newton"))
+    assert newton.steps == reference.steps
+    assert newton.max_moment_n_m == pytest.approx(reference.max_moment_n_m, rel=1e-8)
+
+
+def test_adaptive_grid_changes_the_daf_little():
+    """The step grows only while the fast vehicle is off the bridge: the DAF moves by less than
+    the step-convergence error of the fixed grid (first order, measured ~1e-3 at 5 cm)."""
+    adaptive, fixed = simulate(congestion()), simulate(congestion(adaptive=False))
+    assert adaptive.steps < fixed.steps / 2
+    assert adaptive.daf_single == pytest.approx(fixed.daf_single, rel=2e-3)
+
+
+def test_step_lengths_are_constant_on_uniform_runs():
+    t = np.arange(2001) * 3.17e-4
+    assert set(step_lengths(t)) == {3.17e-4}
+    pieces = adaptive_time_axis([(0.0, 1.0, 0.01), (0.5, 2.0, 0.1)], 2.0, 0.2)
+    assert len(set(step_lengths(pieces))) == 2

@@ -24,6 +24,7 @@ Studies (a run used by several carries all their names, joined by ``+``):
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -43,7 +44,6 @@ import numpy as np
 
 from ...modelgen.errors import InputError
 from ..bridge import PRESETS
-from ..integrators import AUTO_STEPS_PER_PERIOD, AUTO_TRAVEL_PER_STEP_M
 
 # -- the paper's grid (sections 7–8) ---------------------------------------------------------
 
@@ -70,15 +70,18 @@ MASS_70_SENSITIVITY_KG_M = 35752.0
 SCHEME = "wilson"
 """Wilson-θ, θ = 1.42, as the paper integrates (eqs 19–24)."""
 
-TRAVEL_PER_STEP_M: float | None = 0.015
-"""Time-step rule of the study: Δt = this travel of the fastest vehicle per step, and at most
-1/20 of the highest vehicle period (as the automatic rule); ``None``: the automatic rule (omit
-dt: 7.5 mm per step). 15 mm keeps the DAF within 0.15 % of 3.75 mm per step (well inside the
-0.5 % allowed) at half the cost of the automatic rule; see ``MEASURED_DT_DEVIATION_PCT``."""
-MEASURED_DT_DEVIATION_PCT = {0.0075: 0.06, 0.015: 0.15, 0.0225: 0.15, 0.03: 0.20}
-"""Largest |DAF change| (%) against 3.75 mm per step, by travel per step (m), over 44 cases:
-one truck on 15, 25, 35 and 70 m, smooth and sine, 10, 24, 45 and 60 m/s, and congestion on
-15 m (v2 = 10 m/s) and 70 m (v2 = 20 m/s) at 3 follower speeds, paper meshes, Wilson-θ."""
+STEPS_PER_CROSSING = 2000
+"""The paper's resolution in time: each vehicle's crossing of the bridge (front axle on to
+rear axle off) in at least 2000 steps. The study's rule is ``solver.adaptive_step`` with a
+travel per step of (L + truck length)/2000 for the vehicles on the bridge (12.7 mm at 15 m,
+40.2 mm at 70 m), at most 1/20 of the highest vehicle period, and larger steps (at most 1/20
+of the beam's first period) while no vehicle is on the bridge."""
+MODES = 8
+"""Sine modes integrated by the batched solver; the rest follow the axle forces statically
+(see ``bench/study_convergence.py`` for the DAF against all N − 1 modes)."""
+MEASURED_CONVERGENCE_PCT: dict = {}
+"""Largest |DAF change| (%) over the sample of ``bench/study_convergence.py`` when Δx and Δt
+are halved ("halved") and when all N − 1 modes are integrated ("all_modes")."""
 
 PAPER_TABLE4: dict[tuple[float, str], dict[float, tuple[float, float]]] = {
     # (v2 m/s, profile): {span m: (DAF_max, V1 at DAF_max m/s)}; v2 = 0: one truck alone
@@ -138,22 +141,22 @@ QUICK_COARSE_TOLERANCE = 0.015
 
 # -- execution --------------------------------------------------------------------------------
 
-CHUNK_CASES = 120
+CHUNK_CASES = 240
 """Cases of one structure per ``simulate_many`` call."""
-CHUNK_SCENARIO_STEPS = 12_000_000
+CHUNK_SCENARIO_STEPS = 2_000_000
 """At most this many scenario-steps (cases × steps of the longest) per chunk: the batched
-recorder keeps about 50 bytes per scenario-step (mid-span records, contact flags, iterations),
-so a chunk stays near 600 MB."""
-STEP_OVERHEAD_S = 5e-4
-MODE_STEP_S = 5e-7
+solver keeps about 260 bytes per scenario-step (modal coefficients, forces and positions for
+the maxima at the end, contact flags, iterations), so a chunk stays near 520 MB."""
+STEP_OVERHEAD_S = 3e-4
+SCENARIO_STEP_S = 1.5e-5
 """Cost model of a batch, for cutting chunks only: a fixed time per step of the batch and a time
-per scenario-step that grows with the beam's modes (measured on ``simulate_many``: about 0.1 ms
-per scenario-step at 199 modes, 0.22 ms at 299, 0.5 ms a step whatever the batch)."""
+per scenario-step (measured on ``simulate_batch`` with 8 modes: about 10 µs per scenario-step
+for one truck, 18 µs for two, whatever the elements)."""
 WORKERS = 2
 
 ID_KEYS = ("span_m", "preset", "profile", "vehicle", "vehicle_params", "v1_m_s", "v2_m_s",
            "x0s_m", "damping", "damping_ratio", "mass_kg_m", "elements", "travel_per_step_m",
-           "scheme")
+           "modes", "scheme")
 """The inputs a run id hashes: everything that defines the simulation, not which studies use
 it nor whether its histories are kept."""
 
@@ -179,7 +182,9 @@ COLUMNS = (
     ("damping_ratio", "float64", "1", "bridge damping ratio ξ"),
     ("mass_kg_m", "float64", "kg/m", "bridge mass per length μ"),
     ("elements", "int64", "1", "finite-difference elements"),
-    ("dt_s", "float64", "s", "time step"),
+    ("modes", "int64", "1", "sine modes integrated (the others follow statically)"),
+    ("dt_s", "float64", "s", "smallest time step (the step grows while no vehicle is on the "
+                             "bridge, DESIGN §6)"),
     ("dt_rule", "string", "", "the rule that set the time step"),
     ("scheme", "string", "", "time integration scheme"),
     ("solver", "string", "", "solver that ran the case"),
@@ -219,11 +224,12 @@ def make_run(*, span_m: float, profile: str, v1_m_s: float, v2_m_s: float = 0.0,
              elements: int | None = None, travel_per_step_m: float | None | str = "study",
              history: bool = False) -> dict:
     """The inputs of one run (SI units); defaults are the paper's bridge and truck and the
-    study's time step (``"study"``: ``TRAVEL_PER_STEP_M`` as it is when called)."""
+    study's time step (``"study"``: the span's crossing over ``STEPS_PER_CROSSING``)."""
     if span_m not in PRESET_OF_SPAN:
         raise InputError("span_m", span_m, f"one of the paper's spans {list(PRESET_OF_SPAN)}")
     if travel_per_step_m == "study":
-        travel_per_step_m = TRAVEL_PER_STEP_M
+        travel_per_step_m = (span_m + _vehicle(vehicle, vehicle_params).length_m) \
+            / STEPS_PER_CROSSING
     preset = PRESETS[PRESET_OF_SPAN[span_m]]
     return {
         "span_m": float(span_m), "preset": PRESET_OF_SPAN[span_m], "profile": profile,
@@ -233,7 +239,8 @@ def make_run(*, span_m: float, profile: str, v1_m_s: float, v2_m_s: float = 0.0,
         "damping": damping, "damping_ratio": float(damping_ratio),
         "mass_kg_m": float(preset.mass_per_length_kg_m if mass_kg_m is None else mass_kg_m),
         "elements": int(preset.elements if elements is None else elements),
-        "travel_per_step_m": travel_per_step_m, "scheme": SCHEME, "history": history,
+        "travel_per_step_m": travel_per_step_m, "modes": MODES, "scheme": SCHEME,
+        "history": history,
     }
 
 
@@ -317,13 +324,10 @@ def build_plan(quick: bool = False) -> Plan:
 # -- a run as a case --------------------------------------------------------------------------
 
 
-@lru_cache
-def _vehicle_facts(model: str, params: tuple) -> tuple[float, float]:
-    """Highest natural frequency (Hz) and front-to-rear length (m) of a vehicle model."""
+def _vehicle(model: str, params: dict | None):
     from ..vehicles import load_vehicle
 
-    vehicle = load_vehicle(model, dict(params))
-    return float(vehicle.natural_frequencies_hz.max(initial=0.0)), vehicle.length_m
+    return load_vehicle(model, dict(params or {}))
 
 
 def _speeds(run: dict) -> list[float]:
@@ -331,29 +335,25 @@ def _speeds(run: dict) -> list[float]:
     return [run["v1_m_s"]] if run["v2_m_s"] == 0 else [run["v2_m_s"], run["v1_m_s"]]
 
 
-def time_step_s(run: dict) -> float:
-    """Δt of the run's rule: its travel per step, or the automatic rule's 7.5 mm, at the
-    fastest vehicle's speed, and at most 1/20 of the highest vehicle period."""
-    hz, _ = _vehicle_facts(run["vehicle"], tuple(run["vehicle_params"].items()))
-    travel = run["travel_per_step_m"] or AUTO_TRAVEL_PER_STEP_M
-    by_period = 1 / (AUTO_STEPS_PER_PERIOD * hz) if hz > 0 else math.inf
-    return min(travel / max(_speeds(run)), by_period)
-
-
-def dt_rule(run: dict) -> str:
-    travel = run["travel_per_step_m"]
-    if travel is None:
-        return "auto"
-    return (f"study: {travel * 1e3:g} mm travel per step of the fastest vehicle, at most "
-            f"1/{AUTO_STEPS_PER_PERIOD} of the highest vehicle period")
+@lru_cache(maxsize=64)
+def _beam(preset: str, elements: int, mass_kg_m: float):
+    return dataclasses.replace(PRESETS[preset], elements=elements,
+                               mass_per_length_kg_m=mass_kg_m)
 
 
 def estimated_steps(run: dict) -> int:
-    """Time steps of a run, from its inputs alone (to sort and size chunks)."""
-    _, length = _vehicle_facts(run["vehicle"], tuple(run["vehicle_params"].items()))
-    duration = max((run["span_m"] + length - x0) / v
-                   for v, x0 in zip(_speeds(run), run["x0s_m"], strict=True))
-    return math.ceil(duration / time_step_s(run))
+    """Time steps of a run, from its inputs alone (to sort and size chunks): its grid."""
+    from ..case import adaptive_grid, step_rule
+    from ..events import Crossing, Event
+    from ..road import road_from_table
+
+    beam = _beam(run["preset"], run["elements"], run["mass_kg_m"])
+    vehicle = _vehicle(run["vehicle"], run["vehicle_params"])
+    road = road_from_table(case_dict(run)["road"], run["span_m"])
+    event = Event(tuple(Crossing(vehicle, v, x0) for v, x0 in zip(
+        _speeds(run), run["x0s_m"], strict=True)), run["span_m"], road)
+    times, _, _ = adaptive_grid(beam, event, step_rule(beam, case_dict(run)["solver"]))
+    return len(times) - 1
 
 
 def case_dict(run: dict) -> dict:
@@ -365,9 +365,10 @@ def case_dict(run: dict) -> dict:
         if run["vehicle_params"]:
             vehicle["params"] = dict(run["vehicle_params"])
         vehicles.append(vehicle)
-    solver = {"scheme": run["scheme"], "method": "batched"}
+    solver = {"scheme": run["scheme"], "method": "batched", "adaptive_step": True,
+              "modes": min(run["modes"], run["elements"] - 1)}
     if run["travel_per_step_m"] is not None:
-        solver["dt"] = time_step_s(run)
+        solver["travel_per_step"] = run["travel_per_step_m"]
     return {"bridge": {"preset": run["preset"], "damping": run["damping"],
                        "damping_ratio": run["damping_ratio"], "mass": run["mass_kg_m"],
                        "elements": run["elements"]},
@@ -394,9 +395,8 @@ def chunks(runs: Iterable[dict]) -> list[list[dict]]:
     out = []
     for members in groups.values():
         members.sort(key=lambda m: (m[0], m[1]["run_id"]))
-        per_scenario = MODE_STEP_S * (members[0][1]["elements"] - 1)
         out += [[run for _, run in members[a:b]] for a, b in _cuts(
-            [steps for steps, _ in members], per_scenario)]
+            [steps for steps, _ in members], SCENARIO_STEP_S)]
     return sorted(out, key=lambda c: (-estimated_time_s(c), c[0]["run_id"]))
 
 
@@ -422,8 +422,7 @@ def _cuts(steps: list[int], per_scenario_s: float) -> list[tuple[int, int]]:
 
 def estimated_time_s(chunk: list[dict]) -> float:
     """The cost model's batch time of one chunk (s), on an otherwise idle core."""
-    return estimated_steps(chunk[-1]) * (
-        STEP_OVERHEAD_S + MODE_STEP_S * (chunk[0]["elements"] - 1) * len(chunk))
+    return estimated_steps(chunk[-1]) * (STEP_OVERHEAD_S + SCENARIO_STEP_S * len(chunk))
 
 
 def chunk_id(chunk: list[dict]) -> str:
@@ -445,7 +444,7 @@ def input_columns(run: dict) -> dict:
         "n_vehicles": len(run["x0s_m"]), "v1_m_s": run["v1_m_s"], "v2_m_s": run["v2_m_s"],
         "x0s_m": list(run["x0s_m"]), "damping": run["damping"],
         "damping_ratio": run["damping_ratio"], "mass_kg_m": run["mass_kg_m"],
-        "elements": run["elements"], "dt_rule": dt_rule(run), "scheme": run["scheme"],
+        "elements": run["elements"], "modes": run["modes"], "scheme": run["scheme"],
     }
 
 
@@ -468,12 +467,11 @@ def execute_chunk(chunk: list[dict]) -> ChunkOutput:
 
     start = time.perf_counter()
     cases = [case_from_dict(case_dict(run)) for run in chunk]
-    results = simulate_many(cases)
+    results = simulate_many(cases, batch_size=len(cases),
+                            midspan=any(run["history"] for run in chunk))
     rows, histories = [], {}
     for run, case, result in zip(chunk, cases, results, strict=True):
-        rows.append({**input_columns(run), "dt_s": case.dt_s,
-                     "dt_rule": case.dt_rule if run["travel_per_step_m"] is None
-                     else dt_rule(run),
+        rows.append({**input_columns(run), "dt_s": case.dt_s, "dt_rule": case.dt_rule,
                      "solver": result.solver, "daf": result.daf,
                      "daf_single": result.daf_single, "cop": result.cop,
                      "t_max_s": result.t_max_s, "max_moment_n_m": result.max_moment_n_m,

@@ -196,13 +196,13 @@ def _grid_sentence(result: StudyResult) -> str:
 
 
 def _dt_sentence() -> str:
-    travel = paper.TRAVEL_PER_STEP_M
-    if travel is None:
-        return "the automatic time step (7.5 mm travel per step)"
-    measured = paper.MEASURED_DT_DEVIATION_PCT.get(travel)
-    return (f"a time step of {travel * 1e3:g} mm travel of the fastest vehicle per step"
-            + (f" (DAF within {measured:g} % of 3.75 mm per step, measured)" if measured
-               else ""))
+    measured = paper.MEASURED_CONVERGENCE_PCT
+    return (f"each vehicle's crossing in {paper.STEPS_PER_CROSSING} steps while it is on the "
+            "bridge (at most 1/20 of the highest vehicle period), larger steps while none is, "
+            f"and {paper.MODES} integrated sine modes with the others static"
+            + (f" (halving Δx and Δt moved the DAF by at most {measured['halved']:g} %, all "
+               f"modes by {measured['all_modes']:g} %, on "
+               f"{measured['cases']} sample cases)" if measured else ""))
 
 
 def _agreement_sentence(table: list[dict]) -> str:

@@ -24,6 +24,10 @@ FIGURES = {f"fig{n:02d}.png" for n in range(6, 18)} | {"daf_vs_speed_aashto.png"
 OUTPUTS = {"runs.parquet", "histories.parquet", "table4.csv", "table4.md", "report.md"}
 # batched and reference solvers agree to ~1e-10 on these cases (tests/runtime/test_batched.py)
 SAME_CASE_RTOL = 1e-8
+# the study's batched runs integrate MODES sine modes and let the rest follow statically: on the
+# paper's cases that moved daf_single by at most 1.1e-4 against all modes (bench/
+# study_convergence.py); 5e-4 leaves a margin of four and still catches a modelling error
+MODE_TRUNCATION_RTOL = 5e-4
 
 
 def quiet(_text):
@@ -176,10 +180,11 @@ def test_full_resolution_cells_equal_a_direct_simulation(quick, profile):
     case = paper.case_dict(paper.make_run(span_m=15.0, profile=profile,
                                           v1_m_s=float(c["v1_at_max"])))
     assert case["bridge"]["elements"] == 200
-    case["solver"]["method"] = "reference"  # an independent solver for the same case
+    case["solver"]["method"] = "reference"  # an independent solver, every mode integrated
+    del case["solver"]["modes"]
     result = simulate(case)
-    assert result.daf_single == pytest.approx(float(c["daf_max"]), rel=SAME_CASE_RTOL)
-    assert result.cop == float(c["cop"])
+    assert result.daf_single == pytest.approx(float(c["daf_max"]), rel=MODE_TRUNCATION_RTOL)
+    assert abs(result.cop - float(c["cop"])) <= 1 / 200 + 1e-12
 
 
 def test_coarse_cell_is_within_the_stated_tolerance_of_full_resolution(quick):
@@ -190,6 +195,7 @@ def test_coarse_cell_is_within_the_stated_tolerance_of_full_resolution(quick):
     case = paper.case_dict(paper.make_run(span_m=15.0, profile="smooth", v2_m_s=10.0,
                                           v1_m_s=float(c["v1_at_max"])))
     case["solver"]["method"] = "reference"
+    del case["solver"]["modes"]
     full = simulate(case)
     assert full.daf_single == pytest.approx(float(c["daf_max"]),
                                             rel=paper.QUICK_COARSE_TOLERANCE)

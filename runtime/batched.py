@@ -221,6 +221,7 @@ class _Deck:
         self.span, self.dx, self.n, self.modes = beam.span_m, beam.dx_m, n, modes
         self.shapes = np.ascontiguousarray(np.array(beam.modal_shapes)[:, :modes])  # (n, J)
         self.shapes_t = np.ascontiguousarray(self.shapes.T)                          # (J, n)
+        self.pairs = np.concatenate([self.shapes[:-1], self.shapes[1:]], axis=1)  # (n−1, 2J)
         self.x = np.array(beam.node_positions_m)                                     # (n,)
         self.local = local_moment_factor(beam.stencil, beam.moment_stencil) * self.dx
 
@@ -276,14 +277,11 @@ class _Deck:
         above = above[-1] - above + (self.span - x) * w                   # Σ_{q≥p}
         moment = ((self.span - x) * below + x * above) / self.span
         if self.local:  # c Δx times the whole force on the node (axles may share one)
-            index = np.arange(P)[:, None]
-            start = np.r_[np.ones((1, B), bool), nodes.T[1:] != nodes.T[:-1]]  # (2A, B)
-            end = np.r_[start[1:], np.ones((1, B), bool)]
-            first = np.maximum.accumulate(np.where(start, index, 0), axis=0)
-            last = np.minimum.accumulate(np.where(end, index, P - 1)[::-1], axis=0)[::-1]
-            running = np.cumsum(w, axis=0)
-            columns = np.arange(B)[None, :]
-            node_force = running[last, columns] - running[first, columns] + w[first, columns]
+            node_force, nodes_t, shift = w.copy(), nodes.T, 1
+            while shift < P and np.any(same := nodes_t[shift:] == nodes_t[:-shift]):
+                node_force[shift:] += np.where(same[..., None], w[:-shift], 0.0)
+                node_force[:-shift] += np.where(same[..., None], w[shift:], 0.0)
+                shift += 1
             moment = moment + self.local * node_force
         return nodes, order, moment.transpose(1, 0, 2)
 
@@ -309,7 +307,8 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
         """(ψ, ψ', v, r, r') of every axle at times t (K, B, 1), and (x,)."""
         x = st.front0 + st.speed0 * t + 0.5 * st.accel * t * t - st.offset
         i, wl, wr, sl, sr = beam.point_weights_and_slopes(x)
-        left, right = deck.shapes[i], deck.shapes[i + 1]                    # (K, B, A, J)
+        pairs = deck.pairs[i]                                 # S[i], S[i + 1]: (K, B, A, 2J)
+        left, right = pairs[..., :modes], pairs[..., modes:]
         r, r_slope = roads(x)
         slope = sl[..., None] * left + sr[..., None] * right if damped else None
         return ((wl[..., None] * left + wr[..., None] * right, slope, st.speed0 + st.accel * t,
@@ -409,9 +408,9 @@ class _Recorder:
         modal, forces = self.modal[steps], self.forces[steps]                # (S, B, ·)
         S, B, A = forces.shape
         i, wl, wr = (a.reshape(S * B, A) for a in self.beam.point_weights(self.x[steps]))
-        loads = np.concatenate([forces.reshape(S * B, A, 1),
-                                np.broadcast_to(np.stack([st.P0, st.P0 * st.single], -1),
-                                                (S, B, A, 2)).reshape(S * B, A, 2)], axis=2)
+        statics = [st.P0] if st.single.all() else [st.P0, st.P0 * st.single]
+        loads = np.concatenate([forces.reshape(S * B, A, 1), np.broadcast_to(
+            np.stack(statics, -1), (S, B, A, len(statics))).reshape(S * B, A, -1)], axis=2)
         nodes, order, moments = deck.static_moment_at_loads(i, wl, wr, loads)
         modal = modal.reshape(S * B, -1)
         dynamic = np.einsum("bpj,bj->bp", deck.shapes[nodes], modal) + moments[:, :, 0]
@@ -421,7 +420,7 @@ class _Recorder:
                  + deck.local * np.abs(loads[:, :, 0]).sum(axis=1)
                  + np.sqrt(2 / self.beam.elements) * np.abs(modal).sum(axis=1))
         statics = np.maximum(moments[:, :, 1:].max(axis=1), 0.0)
-        out = [dynamic[rows, best], nodes[rows, best], upper, statics[:, 0], statics[:, 1]]
+        out = [dynamic[rows, best], nodes[rows, best], upper, statics[:, 0], statics[:, -1]]
         if self.mid is not None:
             influence = deck.influence(np.full((S * B, 1), self.mid), nodes)[:, 0]
             mid = np.einsum("bq,bqk->bk", influence, np.concatenate(

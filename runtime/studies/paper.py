@@ -79,7 +79,7 @@ of the beam's first period) while no vehicle is on the bridge."""
 MODES = 8
 """Sine modes integrated by the batched solver; the rest follow the axle forces statically
 (see ``bench/study_convergence.py`` for the DAF against all N − 1 modes)."""
-MEASURED_CONVERGENCE_PCT: dict = {}
+MEASURED_CONVERGENCE_PCT = {"halved": 0.123, "all_modes": 0.024, "cases": 44}
 """Largest |DAF change| (%) over the sample of ``bench/study_convergence.py`` when Δx and Δt
 are halved ("halved") and when all N − 1 modes are integrated ("all_modes")."""
 

@@ -25,8 +25,8 @@ OUTPUTS = {"runs.parquet", "histories.parquet", "table4.csv", "table4.md", "repo
 # batched and reference solvers agree to ~1e-10 on these cases (tests/runtime/test_batched.py)
 SAME_CASE_RTOL = 1e-8
 # the study's batched runs integrate MODES sine modes and let the rest follow statically: on the
-# paper's cases that moved daf_single by at most 1.1e-4 against all modes (bench/
-# study_convergence.py); 5e-4 leaves a margin of four and still catches a modelling error
+# paper's cases that moved daf_single by at most 2.4e-4 against all modes (bench/
+# study_convergence.py); 5e-4 leaves a margin of two and still catches a modelling error
 MODE_TRUNCATION_RTOL = 5e-4
 
 

@@ -1,12 +1,13 @@
-"""Throughput of the batched runtime against the reference, in one process.
+"""Time per simulation of the three solvers on one case, and the batched runtime's throughput.
 
-    python bench/throughput.py [--sizes 1 16 119 1000] [--travel 0.015]
+    python bench/throughput.py [--sizes 1 16 119 1000]
 
-The paper truck alone on the paper's 25 m bridge, sinusoidal road, speeds spread over 25–35 m/s
-(so that every scenario of a batch takes about as many steps as the reference's 30 m/s run),
-Δt by the automatic rule at the given travel per step (the study's 15 mm by default). Prints
-the time per simulation and simulations per second of the reference solver (one run) and of
-the batched runtime at each batch size, with ratios against the reference.
+The paper truck alone on the paper's 25 m bridge, sinusoidal road, the study's time rule
+(2000 steps per crossing, adaptive), Wilson-θ. Prints, in one process: the hand-coded
+reference, the CasADi Newton solver and the batched runtime with all N − 1 modes on the same
+30 m/s case; then the batched runtime with the study's ``MODES`` modes at each batch size, the
+speeds spread over 25–35 m/s so every scenario of a batch takes about as many steps. Ratios are
+against the reference.
 """
 
 from __future__ import annotations
@@ -18,36 +19,50 @@ import numpy as np
 from vbigen.runtime.batched import simulate_batch
 from vbigen.runtime.case import case_from_dict
 from vbigen.runtime.simulate import simulate
+from vbigen.runtime.studies.paper import case_dict, make_run
 
 
-def cases(count: int, travel_m: float) -> list:
+def cases(count: int, *, method: str = "batched", all_modes: bool = False) -> list:
     speeds = np.linspace(25.0, 35.0, count) if count > 1 else [30.0]
-    return [case_from_dict({
-        "bridge": {"preset": "paper-25"}, "road": {"profile": "sine"},
-        "vehicles": [{"model": "paper-truck", "speed": float(v)}],
-        "solver": {"travel_per_step": travel_m}}) for v in speeds]
+    out = []
+    for v in speeds:
+        case = case_dict(make_run(span_m=25.0, profile="sine", v1_m_s=float(v)))
+        case["solver"]["method"] = method
+        if all_modes or method != "batched":
+            del case["solver"]["modes"]
+        out.append(case_from_dict(case))
+    return out
+
+
+def timed(run) -> float:
+    start = time.perf_counter()
+    run()
+    return time.perf_counter() - start
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 119, 1000])
-    parser.add_argument("--travel", type=float, default=0.015, help="travel per step (m)")
     args = parser.parse_args()
-    reference_case = cases(1, args.travel)[0]
-    start = time.perf_counter()
-    result = simulate(reference_case)
-    baseline = time.perf_counter() - start
-    print(f"paper truck, paper-25, sine, {args.travel * 1e3:g} mm per step "
-          f"({result.steps} steps at {reference_case.event.crossings[0].speed_m_s:g} m/s)")
-    print(f"{'solver':<10} {'batch':>6} {'s per sim':>10} {'sims/s':>8} {'speed-up':>9}")
-    print(f"{'reference':<10} {1:>6} {baseline:>10.3f} {1 / baseline:>8.2f} {1.0:>9.2f}")
-    for size in args.sizes:
-        batch = cases(size, args.travel)
-        start = time.perf_counter()
-        simulate_batch(batch)
-        per_sim = (time.perf_counter() - start) / size
-        print(f"{'batched':<10} {size:>6} {per_sim:>10.3f} {1 / per_sim:>8.2f} "
+    (reference_case,) = cases(1, method="reference")
+    baseline = timed(lambda: simulate(reference_case))
+    print(f"paper truck, paper-25, sine, 30 m/s: {reference_case.dt_rule}")
+    print(f"{'solver':<24} {'batch':>6} {'s per sim':>10} {'sims/s':>8} {'speed-up':>9}")
+
+    def row(name, size, seconds):
+        per_sim = seconds / size
+        print(f"{name:<24} {size:>6} {per_sim:>10.3f} {1 / per_sim:>8.2f} "
               f"{baseline / per_sim:>9.2f}")
+
+    row("reference", 1, baseline)
+    (newton_case,) = cases(1, method="newton")
+    row("newton (CasADi)", 1, timed(lambda: simulate(newton_case)))
+    full = cases(1, all_modes=True)
+    row("batched, all modes", 1, timed(lambda: simulate_batch(full)))
+    for size in args.sizes:
+        batch = cases(size)
+        row("batched, study modes", size,
+            timed(lambda batch=batch: simulate_batch(batch, midspan=False)))
 
 
 if __name__ == "__main__":

@@ -148,10 +148,11 @@ CHUNK_SCENARIO_STEPS = 2_000_000
 solver keeps about 260 bytes per scenario-step (modal coefficients, forces and positions for
 the maxima at the end, contact flags, iterations), so a chunk stays near 520 MB."""
 STEP_OVERHEAD_S = 3e-4
-SCENARIO_STEP_S = 1.5e-5
-"""Cost model of a batch, for cutting chunks only: a fixed time per step of the batch and a time
-per scenario-step (measured on ``simulate_batch`` with 8 modes: about 10 µs per scenario-step
-for one truck, 18 µs for two, whatever the elements)."""
+SCENARIO_STEP_S = 2.2e-5
+"""Cost model of a batch, for cutting chunks and the printed estimate: a fixed time per step of
+the batch and a time per scenario-step (with 8 modes about 8–10 µs per scenario-step for one
+truck and 16–19 µs for two on an idle core, whatever the elements; 24 µs on average over the
+full study with both cores busy)."""
 WORKERS = 2
 
 ID_KEYS = ("span_m", "preset", "profile", "vehicle", "vehicle_params", "v1_m_s", "v2_m_s",
@@ -385,7 +386,7 @@ def chunks(runs: Iterable[dict]) -> list[list[dict]]:
 
     A batch advances until its longest case ends, so within a structure the runs are sorted
     by their number of steps and cut where the estimated batch time (``STEP_OVERHEAD_S`` a step
-    plus ``MODE_STEP_S`` per mode and scenario, times the longest case's steps) summed over the
+    plus ``SCENARIO_STEP_S`` per scenario, times the longest case's steps) summed over the
     chunks is least, with at most ``CHUNK_CASES`` cases and ``CHUNK_SCENARIO_STEPS`` per
     chunk. The chunks are returned longest work first, so two workers finish together.
     """

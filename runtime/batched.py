@@ -375,10 +375,10 @@ class _Recorder:
     forces (m_j the moment stencil's eigenvalues, p_j the modal load): the first J modes'
     dynamic part over the static field of all modes; with J = N − 1 it is S (m ⊙ q). Per step
     the run keeps the J coefficients, the forces and the axle positions; at the end (``peaks``)
-    the moment is evaluated at the loaded nodes of every step (a lower bound of its maximum)
-    and bounded above by the static part's maximum, which lies at a loaded node, plus
-    √(2/N) Σ_j |m_j (q_j − p_j/k_j)|; only the steps whose bound exceeds the run's best
-    loaded-node value are evaluated on every node. Static maxima lie at the loaded nodes.
+    the maxima are found from bounds: the static part's maximum lies at a loaded node, the
+    dynamic part is at most √(2/N) Σ_j |m_j (q_j − p_j/k_j)|, so only steps whose bound can
+    beat a value already found are evaluated exactly, and only those whose loaded-node bound
+    still can on every node.
     """
 
     def __init__(self, st: _Stack, deck: _Deck, beam, B: int, A: int, steps: int,
@@ -401,70 +401,116 @@ class _Recorder:
         if self.deflection is not None:
             self.deflection[step] = q @ deck.shapes[self.mid]
 
-    def _at_loads(self, steps: slice):
-        """Per step and scenario: the dynamic moment's best loaded-node value and node, its
-        upper bound, the two static maxima and, at mid-span, dynamic and static moment."""
-        st, deck = self.st, self.deck
-        modal, forces = self.modal[steps], self.forces[steps]                # (S, B, ·)
-        S, B, A = forces.shape
-        i, wl, wr = (a.reshape(S * B, A) for a in self.beam.point_weights(self.x[steps]))
+    def _loads(self, s, b):
+        """Weights and positions of the K load sets of steps s of scenarios b: the tyre forces,
+        the static loads and (with several vehicles) the first vehicle's static loads."""
+        st = self.st
         statics = [st.P0] if st.single.all() else [st.P0, st.P0 * st.single]
-        loads = np.concatenate([forces.reshape(S * B, A, 1), np.broadcast_to(
-            np.stack(statics, -1), (S, B, A, len(statics))).reshape(S * B, A, -1)], axis=2)
-        nodes, order, moments = deck.static_moment_at_loads(i, wl, wr, loads)
-        modal = modal.reshape(S * B, -1)
+        loads = np.concatenate([self.forces[s, b][..., None], np.stack(statics, -1)[b]], axis=-1)
+        return self.beam.point_weights(self.x[s, b]), loads
+
+    def _bounds(self, steps: slice):
+        """Cheap per step and scenario: an upper bound of each load set's moment maximum
+        (S, B, K) and, at mid-span, the dynamic and static moments.
+
+        Γ(p, q) = min(x_p, x_q)(L − max(x_p, x_q))/L ≤ Γ(q, q), so a set's static moment is at
+        most Σ_q Γ(q, q)|w_q| + c Δx Σ_q |w_q|; the dynamic one adds √(2/N) Σ_j |coefficient|.
+        """
+        deck, modal = self.deck, self.modal[steps]
+        S, B = modal.shape[:2]
+        s, b = np.broadcast_to(np.arange(S)[:, None] + (steps.start or 0), (S, B)), \
+            np.broadcast_to(np.arange(B), (S, B))
+        (i, wl, wr), loads = self._loads(s, b)                          # (S, B, A[, K])
+        own = lambda n: deck.x[n] * (deck.span - deck.x[n]) / deck.span  # noqa: E731
+        weight = own(i) * np.abs(wl) + own(i + 1) * np.abs(wr) + deck.local
+        upper = np.einsum("sba,sbak->sbk", weight, np.abs(loads))
+        upper[..., 0] += np.sqrt(2 / self.beam.elements) * np.abs(modal).sum(axis=2)
+        if self.mid is None:
+            return upper, None
+        nodes = np.concatenate([i, i + 1], axis=2).reshape(S * B, -1)
+        influence = deck.influence(np.full((S * B, 1), self.mid), nodes)[:, 0].reshape(S, B, -1)
+        mid = np.einsum("sbq,sbqk->sbk", influence, np.concatenate(
+            [wl[..., None] * loads[..., :2], wr[..., None] * loads[..., :2]], axis=2))
+        mid[..., 0] += modal @ deck.shapes[self.mid]
+        return upper, mid
+
+    def _at_loads(self, s: np.ndarray, b: np.ndarray):
+        """Exactly, at the loaded nodes of steps s of scenarios b: the dynamic moment's best
+        value and node, its upper bound over every node, and each static set's maximum."""
+        deck = self.deck
+        (i, wl, wr), loads = self._loads(s, b)
+        nodes, _, moments = deck.static_moment_at_loads(i, wl, wr, loads)
+        modal = self.modal[s, b]
         dynamic = np.einsum("bpj,bj->bp", deck.shapes[nodes], modal) + moments[:, :, 0]
         best = np.argmax(dynamic, axis=1)
-        rows = np.arange(S * B)
+        rows = np.arange(len(s))
         upper = (np.maximum(moments[:, :, 0].max(axis=1), 0.0)
                  + deck.local * np.abs(loads[:, :, 0]).sum(axis=1)
                  + np.sqrt(2 / self.beam.elements) * np.abs(modal).sum(axis=1))
-        statics = np.maximum(moments[:, :, 1:].max(axis=1), 0.0)
-        out = [dynamic[rows, best], nodes[rows, best], upper, statics[:, 0], statics[:, -1]]
-        if self.mid is not None:
-            influence = deck.influence(np.full((S * B, 1), self.mid), nodes)[:, 0]
-            mid = np.einsum("bq,bqk->bk", influence, np.concatenate(
-                [np.take_along_axis(np.concatenate([wl, wr], 1), order, 1)[..., None]
-                 * np.take_along_axis(np.concatenate([loads[:, :, :2]] * 2, 1), order[..., None],
-                                      1)], 1))
-            out += [modal @ deck.shapes[self.mid] + mid[:, 0], mid[:, 1]]
-        return [a.reshape(S, B) for a in out]
+        return (dynamic[rows, best], nodes[rows, best], upper,
+                np.maximum(moments[:, :, 1:].max(axis=1), 0.0))
+
+    @staticmethod
+    def _first_largest(s, b, value, node, t, B):
+        """Per scenario, the largest value among (step s, scenario b) rows, the earliest on a
+        tie: value, node and time (−inf where a scenario has no row)."""
+        best, where, when = np.full(B, -np.inf), np.zeros(B, int), np.zeros(B)
+        order = np.lexsort((s, -value, b))
+        first = order[np.r_[True, b[order][1:] != b[order][:-1]]] if len(order) else order
+        best[b[first]], where[b[first]], when[b[first]] = value[first], node[first], \
+            t[s[first], b[first]]
+        return best, where, when
 
     def peaks(self) -> list[Peaks]:
-        """Maxima over nodes and steps, per scenario, with the records."""
+        """Maxima over nodes and steps, per scenario, with the records.
+
+        Three passes: cheap bounds for every step; exact loaded-node values for the steps whose
+        bound reaches the exact value at each scenario's most promising step; every node for the
+        steps whose loaded-node bound still exceeds the best found.
+        """
         st, deck, t = self.st, self.deck, self.st.times.T                   # (S + 1, B)
         live = np.arange(len(t))[:, None] <= st.steps
-        parts = [self._at_loads(slice(a, a + 32)) for a in range(0, len(t), 32)]
-        lower, node, upper, static, single, *mid = (np.concatenate(p) for p in zip(*parts,
-                                                                                    strict=True))
-        lower, upper = np.where(live, lower, -np.inf), np.where(live, upper, -np.inf)
-        columns = np.arange(lower.shape[1])
-        run = np.argmax(lower, axis=0)
-        best, node, t_max = lower[run, columns], node[run, columns], t[run, columns]
-        steps, scenarios = np.nonzero(upper > best)  # the steps that may beat it
+        bounds = [self._bounds(slice(a, a + 64)) for a in range(0, len(t), 64)]
+        upper = np.where(live[..., None], np.concatenate([u for u, _ in bounds]), -np.inf)
+        columns = np.arange(upper.shape[1])
+        promising = np.argmax(upper, axis=0)                           # (B, K)
+        s, b = promising.ravel(), np.repeat(columns, upper.shape[2])
+        value, _, _, statics = self._at_loads(s, b)
+        K = upper.shape[2]  # set k's exact maximum at its most promising step: (B, K)
+        exact = np.concatenate([value[:, None], statics], axis=1).reshape(-1, K, K).diagonal(
+            axis1=1, axis2=2)
+        steps, scenarios = np.nonzero((upper >= exact[None]).any(axis=2))
+        parts = [self._at_loads(steps[a:a + 8192], scenarios[a:a + 8192])
+                 for a in range(0, len(steps), 8192)]
+        value, node_at, loaded_upper, statics = (np.concatenate(p) for p in zip(*parts,
+                                                                                 strict=True))
+        best, node, t_max = self._first_largest(steps, scenarios, value, node_at, t, len(columns))
+        static = np.full((len(columns), statics.shape[1]), -np.inf)
+        np.maximum.at(static, scenarios, statics)
+        static, single = static[:, 0], static[:, -1]
+        field_steps = loaded_upper > best[scenarios]  # the steps that may beat it: every node
+        s, b = steps[field_steps], scenarios[field_steps]
         found = []
-        for start in range(0, len(steps), 4096):
-            s, b = steps[start:start + 4096], scenarios[start:start + 4096]
-            i, wl, wr = self.beam.point_weights(self.x[s, b])
-            field = deck.modal_field(self.modal[s, b]) + deck.static_moment(
-                deck.nodal_forces(i, wl, wr, self.forces[s, b]))
+        for start in range(0, len(s), 4096):
+            ss, bb = s[start:start + 4096], b[start:start + 4096]
+            i, wl, wr = self.beam.point_weights(self.x[ss, bb])
+            field = deck.modal_field(self.modal[ss, bb]) + deck.static_moment(
+                deck.nodal_forces(i, wl, wr, self.forces[ss, bb]))
             peak_node = np.argmax(field, axis=1)
-            found.append((s, b, field[np.arange(len(s)), peak_node], peak_node))
+            found.append((ss, bb, field[np.arange(len(ss)), peak_node], peak_node))
         if found:
-            s, b, peak, peak_node = (np.concatenate(parts) for parts in zip(*found, strict=True))
-            order = np.lexsort((s, -peak, b))  # per scenario: the largest, then the earliest
-            first = order[np.r_[True, b[order][1:] != b[order][:-1]]]
-            better = first[peak[first] > best[b[first]]]
-            best[b[better]], node[b[better]] = peak[better], peak_node[better]
-            t_max[b[better]] = t[s[better], b[better]]
-        static = np.where(live, static, -np.inf).max(axis=0)
-        single = np.where(live, single, -np.inf).max(axis=0)
+            ss, bb, peak, peak_node = (np.concatenate(p) for p in zip(*found, strict=True))
+            value, node_at, t_at = self._first_largest(ss, bb, peak, peak_node, t, len(columns))
+            better = value > best
+            best[better], node[better], t_max[better] = (value[better], node_at[better],
+                                                         t_at[better])
+        mid = None if self.mid is None else np.concatenate([m for _, m in bounds])
         out = []
         for b in range(len(best)):
             n = int(st.steps[b]) + 1
             midspan = {} if self.mid is None else {
-                "t": t[:n, b], "deflection": self.deflection[:n, b], "moment": mid[0][:n, b],
-                "static_moment": mid[1][:n, b]}
+                "t": t[:n, b], "deflection": self.deflection[:n, b], "moment": mid[:n, b, 0],
+                "static_moment": mid[:n, b, 1]}
             out.append(Peaks(float(best[b]), int(node[b]), float(t_max[b]), float(static[b]),
                              float(single[b]), t[:n, b], self.off[:n, b],
                              self.iterations[:n, b], midspan))

@@ -180,13 +180,15 @@ class _Roads:
             groups.setdefault(s.event.road, []).append(b)
         self.groups = [(road, np.array(b)) for road, b in groups.items()]
 
-    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """r and r' at positions x (..., B, A), the scenario axis second to last."""
-        r, slope = np.empty_like(x), np.empty_like(x)
+    def __call__(self, x: np.ndarray, slope: bool = True):
+        """r and r' (None unless ``slope``) at positions x (..., B, A), the scenario axis second
+        to last."""
+        r, r_slope = np.empty_like(x), np.empty_like(x) if slope else None
         for road, b in self.groups:
-            r[..., b, :], slope[..., b, :] = road.elevation_m(x[..., b, :]), road.slope(
-                x[..., b, :])
-        return r, slope
+            r[..., b, :] = road.elevation_m(x[..., b, :])
+            if slope:
+                r_slope[..., b, :] = road.slope(x[..., b, :])
+        return r, r_slope
 
 
 def simulate_batch(cases: list[Case], *, midspan: bool = True) -> list[Result]:
@@ -304,12 +306,13 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     damped = bool(st.ct.any())  # tyre dampers: the deck slope under the wheels is needed
 
     def kinematics(t):
-        """(ψ, ψ', v, r, r') of every axle at times t (K, B, 1), and (x,)."""
+        """(ψ, ψ', v, r, r') of every axle at times t (K, B, 1), and (x,); ψ' and r' None
+        without tyre dampers (the rate of compression is then not needed)."""
         x = st.front0 + st.speed0 * t + 0.5 * st.accel * t * t - st.offset
         i, wl, wr, sl, sr = beam.point_weights_and_slopes(x)
         pairs = deck.pairs[i]                                 # S[i], S[i + 1]: (K, B, A, 2J)
         left, right = pairs[..., :modes], pairs[..., modes:]
-        r, r_slope = roads(x)
+        r, r_slope = roads(x, slope=damped)
         slope = sl[..., None] * left + sr[..., None] * right if damped else None
         return ((wl[..., None] * left + wr[..., None] * right, slope, st.speed0 + st.accel * t,
                  r, r_slope), (x,))

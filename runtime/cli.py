@@ -82,8 +82,10 @@ def _simulate(args) -> int:
         print(json.dumps(summary, indent=2))
         return 0
     print(f"case: {path}")
-    print(f"solver: {result.solver}, {result.steps} steps of {result.dt_s * 1e3:.4g} ms "
-          f"({result.dt_rule}), at most {result.iterations_max} iterations a step")
+    smallest = "at least " if result.dt_rule.startswith("adaptive") else ""
+    print(f"solver: {result.solver}, {result.steps} steps of {smallest}"
+          f"{result.dt_s * 1e3:.4g} ms ({result.dt_rule}), at most {result.iterations_max} "
+          "iterations a step")
     print(f"DAF {result.daf:.4f} (one-vehicle normalisation {result.daf_single:.4f})")
     print(f"max sagging moment {result.max_moment_n_m / 1e3:.1f} kN·m at x/L = {result.cop:.3f}, "
           f"t = {result.t_max_s:.3f} s; static max {result.max_static_moment_n_m / 1e3:.1f} kN·m")

@@ -211,8 +211,9 @@ class _Deck:
 
     Modes above J follow the axle forces statically (mode acceleration): their moment is
     kept in full, through the FD static moment field, and their deflection under the wheels
-    (about Σ_j>J j⁻⁴/Σ_j j⁻⁴ of the deck's static flexibility, 7e-5 at J = 16) is left out of
-    the contact, which moved the DAF by at most 1.2e-6 on the paper's cases. With the 5-point
+    (about Σ_j>J j⁻⁴/Σ_j j⁻⁴ of the deck's static flexibility, 6e-4 at J = 8) is left out of
+    the contact: at J = 16 that moved the DAF by at most 1.2e-6 on the paper's cases, and J = 8
+    against all modes moved it by at most 0.024 % (bench/study_convergence.py). With the 5-point
     beam stencil (D4 = D2², DESIGN §3) the FD static moment under nodal forces F is the exact
     beam's, M_p = Σ_q min(x_p, x_q)(L − max(x_p, x_q))/L F_q, plus c Δx F_p at the loaded
     nodes for the 5-point moment stencil (``local_moment_factor``).
@@ -257,8 +258,8 @@ class _Deck:
     def static_moment_at_loads(self, i, wl, wr, loads: np.ndarray):
         """Static moment at the loaded nodes under K sets of axle loads (B, A, K).
 
-        Returns the loaded unknowns sorted along the span (B, 2A), the order that sorts them
-        and the moments there (B, 2A, K). The FD static moment is linear between loaded nodes
+        Returns the loaded unknowns sorted along the span (B, 2A) and the moments there
+        (B, 2A, K). The FD static moment is linear between loaded nodes
         and zero at the supports, so its maximum over the span is among these values (or 0).
         Sorted, both sums of M_p run along the loads: O(A) work per scenario.
         """
@@ -285,7 +286,7 @@ class _Deck:
                 node_force[:-shift] += np.where(same[..., None], w[shift:], 0.0)
                 shift += 1
             moment = moment + self.local * node_force
-        return nodes, order, moment.transpose(1, 0, 2)
+        return nodes, moment.transpose(1, 0, 2)
 
 
 KINEMATICS_CHUNK = 32
@@ -442,7 +443,7 @@ class _Recorder:
         value and node, its upper bound over every node, and each static set's maximum."""
         deck = self.deck
         (i, wl, wr), loads = self._loads(s, b)
-        nodes, _, moments = deck.static_moment_at_loads(i, wl, wr, loads)
+        nodes, moments = deck.static_moment_at_loads(i, wl, wr, loads)
         modal = self.modal[s, b]
         dynamic = np.einsum("bpj,bj->bp", deck.shapes[nodes], modal) + moments[:, :, 0]
         best = np.argmax(dynamic, axis=1)

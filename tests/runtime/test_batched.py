@@ -165,7 +165,7 @@ def test_static_moments_are_the_fd_beams(moment_stencil):
     for b in range(len(x)):
         exact = solve @ beam.load_vector(x[b], forces[b])
         assert np.allclose(field[b], exact, rtol=0, atol=1e-9 * np.abs(exact).max())
-    nodes, _, at_loads = deck.static_moment_at_loads(i, wl, wr, forces[..., None])
+    nodes, at_loads = deck.static_moment_at_loads(i, wl, wr, forces[..., None])
     assert np.allclose(at_loads[..., 0], np.take_along_axis(field, nodes, axis=1), rtol=1e-12)
     assert np.allclose(np.maximum(at_loads[..., 0].max(axis=1), 0), field.max(axis=1))
 

@@ -167,7 +167,6 @@ def time_grid(beam: Beam, event: Event, scheme: Scheme, uplift: bool,
     return dt, rule, times
 
 
-
 def _highest_hz(crossing: Crossing) -> float:
     return float(crossing.vehicle.natural_frequencies_hz.max(initial=0.0))
 

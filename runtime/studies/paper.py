@@ -148,11 +148,11 @@ CHUNK_SCENARIO_STEPS = 2_000_000
 solver keeps about 260 bytes per scenario-step (modal coefficients, forces and positions for
 the maxima at the end, contact flags, iterations), so a chunk stays near 520 MB."""
 STEP_OVERHEAD_S = 3e-4
-SCENARIO_STEP_S = 2.2e-5
+SCENARIO_STEP_S = 1.7e-5
 """Cost model of a batch, for cutting chunks and the printed estimate: a fixed time per step of
-the batch and a time per scenario-step (with 8 modes about 8–10 µs per scenario-step for one
-truck and 16–19 µs for two on an idle core, whatever the elements; 24 µs on average over the
-full study with both cores busy)."""
+the batch and a time per scenario-step (with 8 modes about 7–10 µs per scenario-step for one
+truck and 16–19 µs for two, whatever the elements; 16.8 µs averaged over the full study on two
+workers: 210.3 s × 2 for 25.0 million scenario-steps)."""
 WORKERS = 2
 
 ID_KEYS = ("span_m", "preset", "profile", "vehicle", "vehicle_params", "v1_m_s", "v2_m_s",
@@ -350,10 +350,11 @@ def estimated_steps(run: dict) -> int:
 
     beam = _beam(run["preset"], run["elements"], run["mass_kg_m"])
     vehicle = _vehicle(run["vehicle"], run["vehicle_params"])
-    road = road_from_table(case_dict(run)["road"], run["span_m"])
+    case = case_dict(run)
     event = Event(tuple(Crossing(vehicle, v, x0) for v, x0 in zip(
-        _speeds(run), run["x0s_m"], strict=True)), run["span_m"], road)
-    times, _, _ = adaptive_grid(beam, event, step_rule(beam, case_dict(run)["solver"]))
+        _speeds(run), run["x0s_m"], strict=True)), run["span_m"],
+        road_from_table(case["road"], run["span_m"]))
+    times, _, _ = adaptive_grid(beam, event, step_rule(beam, case["solver"]))
     return len(times) - 1
 
 

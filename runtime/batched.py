@@ -310,13 +310,18 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
         """(ψ, ψ', v, r, r') of every axle at times t (K, B, 1), and (x,); ψ' and r' None
         without tyre dampers (the rate of compression is then not needed)."""
         x = st.front0 + st.speed0 * t + 0.5 * st.accel * t * t - st.offset
-        i, wl, wr, sl, sr = beam.point_weights_and_slopes(x)
-        pairs = deck.pairs[i]                                 # S[i], S[i + 1]: (K, B, A, 2J)
-        left, right = pairs[..., :modes], pairs[..., modes:]
+        if damped:
+            i, wl, wr, sl, sr = beam.point_weights_and_slopes(x)
+        else:
+            i, wl, wr = beam.point_weights(x)
+        pairs = deck.pairs.take(i, axis=0).reshape(*i.shape, 2, modes)  # S[i], S[i + 1]
+
+        def interpolated(w_left, w_right):
+            return np.einsum("...p,...pj->...j", np.stack([w_left, w_right], axis=-1), pairs)
+
         r, r_slope = roads(x, slope=damped)
-        slope = sl[..., None] * left + sr[..., None] * right if damped else None
-        return ((wl[..., None] * left + wr[..., None] * right, slope, st.speed0 + st.accel * t,
-                 r, r_slope), (x,))
+        return ((interpolated(wl, wr), interpolated(sl, sr) if damped else None,
+                 st.speed0 + st.accel * t, r, r_slope), (x,))
 
     def forces_now(state, k):
         q, qv, _, us, uvs, _ = state
@@ -445,7 +450,8 @@ class _Recorder:
         (i, wl, wr), loads = self._loads(s, b)
         nodes, moments = deck.static_moment_at_loads(i, wl, wr, loads)
         modal = self.modal[s, b]
-        dynamic = np.einsum("bpj,bj->bp", deck.shapes[nodes], modal) + moments[:, :, 0]
+        dynamic = np.einsum("bpj,bj->bp", deck.shapes.take(nodes, axis=0), modal) \
+            + moments[:, :, 0]
         best = np.argmax(dynamic, axis=1)
         rows = np.arange(len(s))
         upper = (np.maximum(moments[:, :, 0].max(axis=1), 0.0)

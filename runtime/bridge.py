@@ -220,7 +220,10 @@ class Beam:
         and i+1 are always unknowns; the weight of a support node (y = 0), and both weights of a
         point outside [0, L], are zero. The value at x is w_i y[i] + w_{i+1} y[i+1].
         """
-        return self.point_weights_and_slopes(x_m)[:3]
+        return self._value_weights(*self._element(x_m))
+
+    def _value_weights(self, node, xi, on_span):
+        return self._on_unknowns(node, np.where(on_span, 1 - xi, 0.0), np.where(on_span, xi, 0.0))
 
     def point_slope_weights(self, x_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """d/dx of point_weights, (i, w_i', w_{i+1}') in 1/m: the deck slope y' under a wheel.
@@ -235,9 +238,8 @@ class Beam:
         """(i, w_i, w_{i+1}, w_i', w_{i+1}'): ``point_weights`` and ``point_slope_weights``."""
         node, xi, on_span = self._element(x_m)
         rate = np.where(on_span, 1 / self.dx_m, 0.0)
-        index, wl, wr = self._on_unknowns(node, np.where(on_span, 1 - xi, 0.0),
-                                          np.where(on_span, xi, 0.0))
-        return (index, wl, wr, *self._on_unknowns(node, -rate, rate)[1:])
+        return (*self._value_weights(node, xi, on_span),
+                *self._on_unknowns(node, -rate, rate)[1:])
 
     def load_vector(self, x_m, force_n) -> np.ndarray:
         """Nodal load intensities f (N/m, upward positive) of point forces F at x.

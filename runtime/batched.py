@@ -212,8 +212,8 @@ class _Deck:
     Modes above J follow the axle forces statically (mode acceleration): their moment is
     kept in full, through the FD static moment field, and their deflection under the wheels
     (about Σ_j>J j⁻⁴/Σ_j j⁻⁴ of the deck's static flexibility, 6e-4 at J = 8) is left out of
-    the contact: at J = 16 that moved the DAF by at most 1.2e-6 on the paper's cases, and J = 8
-    against all modes moved it by at most 0.024 % (bench/study_convergence.py). With the 5-point
+    the contact; together with the modes' dynamics J = 8 moved the DAF by at most 0.024 %
+    against all modes (bench/study_convergence.py). With the 5-point
     beam stencil (D4 = D2², DESIGN §3) the FD static moment under nodal forces F is the exact
     beam's, M_p = Σ_q min(x_p, x_q)(L − max(x_p, x_q))/L F_q, plus c Δx F_p at the loaded
     nodes for the 5-point moment stencil (``local_moment_factor``).
@@ -227,6 +227,9 @@ class _Deck:
         self.pairs = np.concatenate([self.shapes[:-1], self.shapes[1:]], axis=1)  # (n−1, 2J)
         self.x = np.array(beam.node_positions_m)                                     # (n,)
         self.local = local_moment_factor(beam.stencil, beam.moment_stencil) * self.dx
+        #: Γ(q, q) + c Δx: the largest static moment anywhere per unit force at node q (m)
+        self.own_influence = self.x * (self.span - self.x) / self.span + self.local
+        self.field_bound = np.sqrt(2 / beam.elements)  # |S_j(x)| ≤ √(2/N)
 
     def modal_field(self, coefficients: np.ndarray) -> np.ndarray:
         """Σ_j≤J c_j S_j at every node: (B, J) → (B, n)."""
@@ -248,6 +251,10 @@ class _Deck:
         total, total_arm = load_below[:, -1:] + nodal[:, -1:], below[:, -1:] + arm[:, -1:]
         return (below + self.x * (total - load_below - total_arm / self.span)
                 + self.local * nodal)
+
+    def dynamic_bound(self, coefficients: np.ndarray) -> np.ndarray:
+        """An upper bound of Σ_j≤J c_j S_j over every node: √(2/N) Σ_j |c_j|."""
+        return self.field_bound * np.abs(coefficients).sum(axis=-1)
 
     def influence(self, at: np.ndarray, nodes: np.ndarray) -> np.ndarray:
         """FD static moment at unknowns ``at`` (B, P) per unit force at ``nodes`` (B, Q), m."""
@@ -400,10 +407,12 @@ class _Recorder:
         self.off = np.zeros((steps + 1, B, A), bool)
         self.iterations = np.zeros((steps + 1, B), int)
         self.deflection = np.zeros((steps + 1, B)) if self.mid is not None else None
+        self.static_part = 1 / (deck.dx * st.k)  # q_j − p_j/k_j = q_j + Σ ψ_aj F_a/(Δx k_j)
 
     def __call__(self, step, q, forces, k, where, iterations):
-        st, deck = self.st, self.deck
-        self.modal[step] = st.m * (q + np.einsum("baj,ba->bj", k[0], forces) / (deck.dx * st.k))
+        deck = self.deck
+        self.modal[step] = self.st.m * (q + np.einsum("baj,ba->bj", k[0], forces)
+                                        * self.static_part)
         self.forces[step], self.x[step] = forces, where[0]
         self.off[step] = forces <= 0.0
         self.iterations[step] = iterations
@@ -423,17 +432,16 @@ class _Recorder:
         (S, B, K) and, at mid-span, the dynamic and static moments.
 
         Γ(p, q) = min(x_p, x_q)(L − max(x_p, x_q))/L ≤ Γ(q, q), so a set's static moment is at
-        most Σ_q Γ(q, q)|w_q| + c Δx Σ_q |w_q|; the dynamic one adds √(2/N) Σ_j |coefficient|.
+        most Σ_q (Γ(q, q) + c Δx)|w_q|; the dynamic one adds ``dynamic_bound``.
         """
         deck, modal = self.deck, self.modal[steps]
         S, B = modal.shape[:2]
         s, b = np.broadcast_to(np.arange(S)[:, None] + (steps.start or 0), (S, B)), \
             np.broadcast_to(np.arange(B), (S, B))
         (i, wl, wr), loads = self._loads(s, b)                          # (S, B, A[, K])
-        own = lambda n: deck.x[n] * (deck.span - deck.x[n]) / deck.span  # noqa: E731
-        weight = own(i) * np.abs(wl) + own(i + 1) * np.abs(wr) + deck.local
+        weight = deck.own_influence[i] * np.abs(wl) + deck.own_influence[i + 1] * np.abs(wr)
         upper = np.einsum("sba,sbak->sbk", weight, np.abs(loads))
-        upper[..., 0] += np.sqrt(2 / self.beam.elements) * np.abs(modal).sum(axis=2)
+        upper[..., 0] += deck.dynamic_bound(modal)
         if self.mid is None:
             return upper, None
         nodes = np.concatenate([i, i + 1], axis=2).reshape(S * B, -1)
@@ -455,8 +463,7 @@ class _Recorder:
         best = np.argmax(dynamic, axis=1)
         rows = np.arange(len(s))
         upper = (np.maximum(moments[:, :, 0].max(axis=1), 0.0)
-                 + deck.local * np.abs(loads[:, :, 0]).sum(axis=1)
-                 + np.sqrt(2 / self.beam.elements) * np.abs(modal).sum(axis=1))
+                 + deck.local * np.abs(loads[:, :, 0]).sum(axis=1) + deck.dynamic_bound(modal))
         return (dynamic[rows, best], nodes[rows, best], upper,
                 np.maximum(moments[:, :, 1:].max(axis=1), 0.0))
 

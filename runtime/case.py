@@ -199,11 +199,12 @@ def adaptive_grid(beam: Beam, event: Event, rule_inputs: dict):
         excited = min(event.road.level_until_m, 0.0)  # the front axle may be excited from here
         start = (crossing.time_to_reach_m(excited) - 2 * dt) if math.isfinite(excited) else 0.0
         windows.append((start, exit_s, dt))
-        rules.append((dt, rule))
+        rules.append(rule)
+    steps = [dt for _, _, dt in windows]
     first_period_s = 2 * math.pi / float(beam.frequencies_rad_s[0])
-    free = min(max(dt for _, _, dt in windows), first_period_s / AUTO_STEPS_PER_PERIOD)
+    free = min(max(steps), first_period_s / AUTO_STEPS_PER_PERIOD)
     times = adaptive_time_axis(windows, event.duration_s, free)
-    dt, rule = min(rules)
+    rule = rules[int(np.argmin(steps))]
     return times, float(np.diff(times).min()), f"adaptive: {rule} while a vehicle is on the " \
         f"bridge, larger steps otherwise ({len(times) - 1} steps)"
 

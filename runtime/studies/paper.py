@@ -24,7 +24,6 @@ Studies (a run used by several carries all their names, joined by ``+``):
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import math
@@ -43,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ...modelgen.errors import InputError
-from ..bridge import PRESETS
+from ..bridge import PRESETS, beam_from_preset
 
 # -- the paper's grid (sections 7–8) ---------------------------------------------------------
 
@@ -338,8 +337,7 @@ def _speeds(run: dict) -> list[float]:
 
 @lru_cache(maxsize=64)
 def _beam(preset: str, elements: int, mass_kg_m: float):
-    return dataclasses.replace(PRESETS[preset], elements=elements,
-                               mass_per_length_kg_m=mass_kg_m)
+    return beam_from_preset(preset, elements=elements, mass_per_length_kg_m=mass_kg_m)
 
 
 def estimated_steps(run: dict) -> int:

@@ -9,14 +9,14 @@ from vbigen.runtime.simulate import simulate
 TRAVEL_M = 0.05
 
 
-def congestion(adaptive=True, method="reference", road=None):
+def congestion(adaptive=True, method="reference", road=None, travel_m=TRAVEL_M):
     """A 25 m/s leader and a 1.5 m/s follower 20 m behind on 15 m: the follower is slow."""
     return case_from_dict({
         "bridge": {"preset": "paper-15", "elements": 20},
         "road": road or {"profile": "sine", "amplitude": 0.01, "wavelength": 5.0},
         "vehicles": [{"model": "quarter-car", "speed": 25.0},
                      {"model": "quarter-car", "speed": 1.5, "x0": -20.0}],
-        "solver": {"travel_per_step": TRAVEL_M, "adaptive_step": adaptive, "method": method}})
+        "solver": {"travel_per_step": travel_m, "adaptive_step": adaptive, "method": method}})
 
 
 def test_grid_resolves_each_vehicle_on_the_bridge():
@@ -52,11 +52,15 @@ def test_solvers_agree_on_an_adaptive_grid():
 
 
 def test_adaptive_grid_changes_the_daf_little():
-    """The step grows only while the fast vehicle is off the bridge: the DAF moves by less than
-    the step-convergence error of the fixed grid (first order, measured ~1e-3 at 5 cm)."""
+    """The step grows only while the fast vehicle is off the bridge, so the DAF moves far less
+    than it does when the fixed grid's step is doubled (its first-order step error): at most a
+    hundredth of that change, measured here on the same case."""
     adaptive, fixed = simulate(congestion()), simulate(congestion(adaptive=False))
+    coarse = simulate(congestion(adaptive=False, travel_m=2 * TRAVEL_M))
     assert adaptive.steps < fixed.steps / 2
-    assert adaptive.daf_single == pytest.approx(fixed.daf_single, rel=2e-3)
+    step_error = abs(coarse.daf_single / fixed.daf_single - 1)
+    assert step_error > 0
+    assert abs(adaptive.daf_single / fixed.daf_single - 1) <= 0.01 * step_error
 
 
 def test_step_lengths_are_constant_on_uniform_runs():

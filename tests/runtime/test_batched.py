@@ -139,7 +139,7 @@ def test_truncated_modes_converge_to_the_full_model():
     the static correction instead would miss Σ_j>J 1/j² ≈ 1/J of the moment (percent).
     """
     (full,) = simulate_batch([paper_case()])
-    errors = {J: abs(simulate_batch([paper_case(J)])[0].daf / full.daf - 1) for J in (2, 4, 8)}
+    errors = {J: abs(simulate_batch([paper_case(J)])[0].daf / full.daf - 1) for J in (4, 8)}
     assert errors[8] <= 5e-4 and errors[4] <= 5e-4, errors
     assert abs(simulate_batch([paper_case(1)])[0].cop - full.cop) <= 0.05
 

@@ -94,6 +94,12 @@ class _Stack:
     vehicles: list          # per slot: (M, C_s, K_s, W), each with the batch axis first
     uplift: np.ndarray      # (B, 1) bool
 
+    def positions_m(self, t: np.ndarray, rows=slice(None)) -> np.ndarray:
+        """Every axle's x (m) at times t (s): t (..., B, 1) for all scenarios, or (..., 1) with
+        ``rows`` (...) the scenario of each time."""
+        return (self.front0[rows] + self.speed0[rows] * t + 0.5 * self.accel[rows] * t * t
+                - self.offset[rows])
+
 
 def _check_structure(cases: list[Case]) -> None:
     first = cases[0]
@@ -221,15 +227,32 @@ class _Deck:
 
     def __init__(self, beam, modes: int):
         n = beam.elements - 1
-        self.span, self.dx, self.n, self.modes = beam.span_m, beam.dx_m, n, modes
+        self.beam, self.span, self.dx, self.n, self.modes = beam, beam.span_m, beam.dx_m, n, modes
         self.shapes = np.ascontiguousarray(np.array(beam.modal_shapes)[:, :modes])  # (n, J)
         self.shapes_t = np.ascontiguousarray(self.shapes.T)                          # (J, n)
-        self.pairs = np.concatenate([self.shapes[:-1], self.shapes[1:]], axis=1)  # (n−1, 2J)
+        # columns n = 0..N−1: the modes at node n (rows < J) and their rise to node n + 1
+        # (rows ≥ J), support nodes 0; column N is zero, for points off the span
+        nodal = np.concatenate([np.zeros((modes, 1)), self.shapes_t, np.zeros((modes, 1))], 1)
+        self.interpolation = np.concatenate(
+            [np.concatenate([nodal[:, :-1], np.diff(nodal, axis=1)]),
+             np.zeros((2 * modes, 1))], axis=1)                             # (2J, N + 1)
         self.x = np.array(beam.node_positions_m)                                     # (n,)
         self.local = local_moment_factor(beam.stencil, beam.moment_stencil) * self.dx
         #: Γ(q, q) + c Δx: the largest static moment anywhere per unit force at node q (m)
         self.own_influence = self.x * (self.span - self.x) / self.span + self.local
         self.field_bound = np.sqrt(2 / beam.elements)  # |S_j(x)| ≤ √(2/N)
+
+    def at_points(self, x_m: np.ndarray, slopes: bool):
+        """ψ_j = S_j(x) of the integrated modes at points x (..., J), linear between nodes, and
+        with ``slopes`` dψ_j/dx in 1/m (else None); both zero off [0, L]."""
+        node, xi, on_span = self.beam.element_at(x_m)
+        columns = self.interpolation.take(np.where(on_span, node, self.n + 1), axis=1)
+        rise = columns[self.modes:]
+        psi = rise * xi
+        psi += columns[:self.modes]
+        # modes last and contiguous, as the emitted step reads them
+        return (np.ascontiguousarray(np.moveaxis(psi, 0, -1)),
+                np.ascontiguousarray(np.moveaxis(rise, 0, -1)) / self.dx if slopes else None)
 
     def modal_field(self, coefficients: np.ndarray) -> np.ndarray:
         """Σ_j≤J c_j S_j at every node: (B, J) → (B, n)."""
@@ -296,6 +319,29 @@ class _Deck:
         return nodes, moment.transpose(1, 0, 2)
 
 
+def _prepared(emitted, prepared, rows, scheme, h, dt, st: _Stack):
+    """The emitted step's constants with those of scenarios ``rows`` made for their new step
+    lengths h = θΔt, Δt (the others kept)."""
+    def take(x):
+        return [take(v) for v in x] if isinstance(x, (list, tuple)) else x[rows]
+
+    new = emitted.prepare(scheme, h[rows], dt[rows], st.mu[rows], st.c[rows], st.k[rows],
+                          st.kt[rows], st.ct[rows], take(st.vehicles), st.P0[rows])
+    if prepared is None:
+        return new
+
+    def put(into, part):
+        if isinstance(into, (list, tuple)):
+            for i, p in zip(into, part, strict=True):
+                put(i, p)
+        else:
+            into[rows] = part
+
+    for key, part in new.items():
+        put(prepared[key], part)
+    return prepared
+
+
 KINEMATICS_CHUNK = 32
 """Steps whose axle kinematics are computed in one vectorised call (they need no state)."""
 
@@ -316,43 +362,27 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     def kinematics(t):
         """(ψ, ψ', v, r, r') of every axle at times t (K, B, 1), and (x,); ψ' and r' None
         without tyre dampers (the rate of compression is then not needed)."""
-        x = st.front0 + st.speed0 * t + 0.5 * st.accel * t * t - st.offset
-        if damped:
-            i, wl, wr, sl, sr = beam.point_weights_and_slopes(x)
-        else:
-            i, wl, wr = beam.point_weights(x)
-        pairs = deck.pairs.take(i, axis=0).reshape(*i.shape, 2, modes)  # S[i], S[i + 1]
-
-        def interpolated(w_left, w_right):
-            return np.einsum("...p,...pj->...j", np.stack([w_left, w_right], axis=-1), pairs)
-
+        x = st.positions_m(t)
+        psi, dpsi = deck.at_points(x, slopes=damped)
         r, r_slope = roads(x, slope=damped)
-        return ((interpolated(wl, wr), interpolated(sl, sr) if damped else None,
-                 st.speed0 + st.accel * t, r, r_slope), (x,))
+        return (psi, dpsi, st.speed0 + st.accel * t, r, r_slope), (x,)
 
     def forces_now(state, k):
-        q, qv, _, us, uvs, _ = state
-        return emitted.tyre_forces(st.P0, st.kt, st.ct, st.uplift, k, q, qv,
-                                   emitted.wheel_motion(st.vehicles, us),
-                                   emitted.wheel_motion(st.vehicles, uvs))
+        return emitted.tyre_forces(st.P0, st.kt, st.ct, st.uplift, st.vehicles, k, state)
 
     def at(chunk, j):
         return tuple(None if part is None else part[j] for part in chunk)
 
     # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
-    zeros = [np.zeros((B, v[0].shape[1])) for v in st.vehicles]
-    state = (np.zeros((B, modes)), np.zeros((B, modes)), None, zeros,
-             [z.copy() for z in zeros], None)
     k0, where = (at(part, 0) for part in kinematics(st.times[None, :, :1]))
-    forces = forces_now(state, k0)
-    qa, uas = emitted.initial_accelerations(beam.dx_m, st.mu, st.P0, st.vehicles, k0, forces)
-    state = (*state[:2], qa, *state[3:5], uas)
+    state, forces = emitted.initial_state(beam.dx_m, st.mu, st.P0, st.kt, st.ct, st.uplift,
+                                          st.vehicles, k0)
     steps = int(st.steps.max())
     record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan)
-    record(0, state[0], forces, k0, where, np.zeros(B, int))
+    record(0, state[0][:, 0], forces, k0, np.zeros(B, int))
     theta_beta_gamma = (scheme.theta, scheme.beta, scheme.gamma)
     dts = np.stack([step_lengths(t) for t in st.times])
-    dt = prepared = None
+    dt, prepared = np.full((B, 1), np.nan), None
     for first in range(1, steps + 1, KINEMATICS_CHUNK):
         chunk = range(first, min(first + KINEMATICS_CHUNK, steps + 1))
         starts = st.times[:, first - 1:chunk.stop - 1]
@@ -360,15 +390,14 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
         ends = kinematics(st.times[:, first:chunk.stop].T[..., None]) if scheme.theta != 1 \
             else ahead  # else t_{n+θ} is t_{n+1}
         for j, step in enumerate(chunk):
-            if dt is None or np.any(dts[:, step - 1:step] != dt):  # a new step length
+            changed = np.flatnonzero(dts[:, step - 1] != dt[:, 0])
+            if len(changed):  # new step lengths: their scenarios' constants
                 dt = dts[:, step - 1:step]
                 h = scheme.theta * dt
-                prepared = emitted.prepare(scheme.beta, scheme.gamma, h, st.mu, st.c, st.k,
-                                           st.vehicles, st.P0)
+                prepared = _prepared(emitted, prepared, changed, theta_beta_gamma, h, dt, st)
             k, where = at(ahead[0], j), at(ahead[1], j)
-            state, forces, iterations = emitted.step(
-                theta_beta_gamma, h, dt, beam.dx_m, st.c, st.k, st.P0, st.kt, st.ct,
-                st.uplift, st.vehicles, prepared, state, k, forces > 0)
+            state, forces, iterations = emitted.step(prepared, state, k, st.P0, st.kt, st.ct,
+                                                     beam.dx_m, st.uplift, forces > 0)
             if iterations.max() > emitted.MAX_ACTIVE_SET_ITERATIONS:
                 b = int(np.argmax(iterations))
                 axle = int(np.argmax(forces[b] <= 0))
@@ -379,7 +408,7 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
                     f"kept changing after {emitted.MAX_ACTIVE_SET_ITERATIONS} iterations")
             k, where = at(ends[0], j), at(ends[1], j)
             forces = forces_now(state, k)
-            record(step, state[0], forces, k, where, iterations)
+            record(step, state[0][:, 0], forces, k, iterations)
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
 
@@ -403,21 +432,22 @@ class _Recorder:
         self.mid = midspan_unknown(beam) if midspan else None
         self.modal = np.zeros((steps + 1, B, deck.modes))
         self.forces = np.zeros((steps + 1, B, A))
-        self.x = np.zeros((steps + 1, B, A))
-        self.off = np.zeros((steps + 1, B, A), bool)
         self.iterations = np.zeros((steps + 1, B), int)
         self.deflection = np.zeros((steps + 1, B)) if self.mid is not None else None
         self.static_part = 1 / (deck.dx * st.k)  # q_j − p_j/k_j = q_j + Σ ψ_aj F_a/(Δx k_j)
 
-    def __call__(self, step, q, forces, k, where, iterations):
+    def __call__(self, step, q, forces, k, iterations):
         deck = self.deck
         self.modal[step] = self.st.m * (q + np.einsum("baj,ba->bj", k[0], forces)
                                         * self.static_part)
-        self.forces[step], self.x[step] = forces, where[0]
-        self.off[step] = forces <= 0.0
+        self.forces[step] = forces
         self.iterations[step] = iterations
         if self.deflection is not None:
             self.deflection[step] = q @ deck.shapes[self.mid]
+
+    def _positions(self, s, b):
+        """The axles' x (m) at steps s of scenarios b (arrays of one shape): (..., A)."""
+        return self.st.positions_m(self.st.times[b, s][..., None], b)
 
     def _loads(self, s, b):
         """Weights and positions of the K load sets of steps s of scenarios b: the tyre forces,
@@ -425,7 +455,7 @@ class _Recorder:
         st = self.st
         statics = [st.P0] if st.single.all() else [st.P0, st.P0 * st.single]
         loads = np.concatenate([self.forces[s, b][..., None], np.stack(statics, -1)[b]], axis=-1)
-        return self.beam.point_weights(self.x[s, b]), loads
+        return self.beam.point_weights(self._positions(s, b)), loads
 
     def _bounds(self, steps: slice):
         """Cheap per step and scenario: an upper bound of each load set's moment maximum
@@ -510,7 +540,7 @@ class _Recorder:
         found = []
         for start in range(0, len(s), 4096):
             ss, bb = s[start:start + 4096], b[start:start + 4096]
-            i, wl, wr = self.beam.point_weights(self.x[ss, bb])
+            i, wl, wr = self.beam.point_weights(self._positions(ss, bb))
             field = deck.modal_field(self.modal[ss, bb]) + deck.static_moment(
                 deck.nodal_forces(i, wl, wr, self.forces[ss, bb]))
             peak_node = np.argmax(field, axis=1)
@@ -529,6 +559,6 @@ class _Recorder:
                 "t": t[:n, b], "deflection": self.deflection[:n, b], "moment": mid[:n, b, 0],
                 "static_moment": mid[:n, b, 1]}
             out.append(Peaks(float(best[b]), int(node[b]), float(t_max[b]), float(static[b]),
-                             float(single[b]), t[:n, b], self.off[:n, b],
+                             float(single[b]), t[:n, b], self.forces[:n, b] <= 0.0,
                              self.iterations[:n, b], midspan))
         return out

@@ -196,8 +196,9 @@ class Beam:
 
     # -- point loads and the deflection under a wheel (DESIGN §3) -----------------------------
 
-    def _element(self, x_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Left node n (0..N-1) of the element holding each x, ξ = (x - x_n)/Δx, x on [0, L]."""
+    def element_at(self, x_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Left node n (0..N-1) of the element holding each x, ξ = (x - x_n)/Δx, and whether
+        x is on [0, L] (off the span n = 0 and ξ = 0)."""
         x = np.asarray(x_m, float)
         on_span = (x >= 0) & (x <= self.span_m)
         scaled = np.where(on_span, x, 0.0) / self.dx_m
@@ -220,9 +221,7 @@ class Beam:
         and i+1 are always unknowns; the weight of a support node (y = 0), and both weights of a
         point outside [0, L], are zero. The value at x is w_i y[i] + w_{i+1} y[i+1].
         """
-        return self._value_weights(*self._element(x_m))
-
-    def _value_weights(self, node, xi, on_span):
+        node, xi, on_span = self.element_at(x_m)
         return self._on_unknowns(node, np.where(on_span, 1 - xi, 0.0), np.where(on_span, xi, 0.0))
 
     def point_slope_weights(self, x_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -231,15 +230,9 @@ class Beam:
         The slope of the interpolated deck is (y_{n+1} - y_n)/Δx, with y = 0 at a support node,
         as the convective rate v y' of the tyre force needs (DESIGN §5); zero off [0, L].
         """
-        i, _, _, sl, sr = self.point_weights_and_slopes(x_m)
-        return i, sl, sr
-
-    def point_weights_and_slopes(self, x_m) -> tuple[np.ndarray, ...]:
-        """(i, w_i, w_{i+1}, w_i', w_{i+1}'): ``point_weights`` and ``point_slope_weights``."""
-        node, xi, on_span = self._element(x_m)
+        node, _, on_span = self.element_at(x_m)
         rate = np.where(on_span, 1 / self.dx_m, 0.0)
-        return (*self._value_weights(node, xi, on_span),
-                *self._on_unknowns(node, -rate, rate)[1:])
+        return self._on_unknowns(node, -rate, rate)
 
     def load_vector(self, x_m, force_n) -> np.ndarray:
         """Nodal load intensities f (N/m, upward positive) of point forces F at x.

@@ -24,6 +24,7 @@ This module prepares the inputs, asks the beam and the roads where the axles are
 from __future__ import annotations
 
 import importlib
+import math
 from dataclasses import dataclass
 from types import ModuleType
 
@@ -97,8 +98,8 @@ class _Stack:
     def positions_m(self, t: np.ndarray, rows=slice(None)) -> np.ndarray:
         """Every axle's x (m) at times t (s): t (..., B, 1) for all scenarios, or (..., 1) with
         ``rows`` (...) the scenario of each time."""
-        return (self.front0[rows] + self.speed0[rows] * t + 0.5 * self.accel[rows] * t * t
-                - self.offset[rows])
+        x = (self.front0[rows] - self.offset[rows]) + self.speed0[rows] * t
+        return x + 0.5 * self.accel[rows] * t * t if self.accel.any() else x
 
 
 def _check_structure(cases: list[Case]) -> None:
@@ -189,11 +190,14 @@ class _Roads:
     def __call__(self, x: np.ndarray, slope: bool = True):
         """r and r' (None unless ``slope``) at positions x (..., B, A), the scenario axis second
         to last."""
-        r, r_slope = np.empty_like(x), np.empty_like(x) if slope else None
+        r, r_slope = np.zeros_like(x), np.zeros_like(x) if slope else None
         for road, b in self.groups:
-            r[..., b, :] = road.elevation_m(x[..., b, :])
+            if road.level_until_m == math.inf:  # level everywhere: r = r' = 0
+                continue
+            rows = slice(None) if len(b) == x.shape[-2] else b
+            r[..., rows, :] = road.elevation_m(x[..., rows, :])
             if slope:
-                r_slope[..., b, :] = road.slope(x[..., b, :])
+                r_slope[..., rows, :] = road.slope(x[..., rows, :])
         return r, r_slope
 
 
@@ -301,20 +305,21 @@ class _Deck:
         weights = np.concatenate([wl, wr], axis=1).ravel()[flat].reshape(B, P, 1)
         w = weights * np.concatenate([loads, loads], axis=1).reshape(B * P, -1)[flat].reshape(
             B, P, -1)
-        # along the loads (axis 0) the running sums are whole-row additions
+        # along the loads (axis 0) the running sums are whole-row additions; with W_p, X_p the
+        # sums of w_q and x_q w_q over q ≤ p and R the left reaction, M_p = x_p (R − W_p) + X_p
         x = self.x[nodes].T[..., None]                                    # (2A, B, 1)
         w = np.ascontiguousarray(w.transpose(1, 0, 2))                    # (2A, B, K)
-        arm = x * w
-        below = np.cumsum(arm, axis=0) - arm                              # Σ_{q<p} x_q w_q
-        above = np.cumsum((self.span - x) * w, axis=0)                    # Σ_{q≤p}
-        above = above[-1] - above + (self.span - x) * w                   # Σ_{q≥p}
-        moment = ((self.span - x) * below + x * above) / self.span
+        load, arm = np.cumsum(w, axis=0), np.cumsum(x * w, axis=0)
+        moment = x * (load[-1] - arm[-1] / self.span - load) + arm
         if self.local:  # c Δx times the whole force on the node (axles may share one)
-            node_force, nodes_t, shift = w.copy(), nodes.T, 1
-            while shift < P and np.any(same := nodes_t[shift:] == nodes_t[:-shift]):
-                node_force[shift:] += np.where(same[..., None], w[:-shift], 0.0)
-                node_force[:-shift] += np.where(same[..., None], w[shift:], 0.0)
-                shift += 1
+            nodes_t = nodes.T
+            ends = np.concatenate([nodes_t[1:] != nodes_t[:-1], np.ones((1, B), bool)])
+            starts = np.concatenate([np.ones((1, B), bool), ends[:-1]])
+            rows = np.arange(P)[:, None]
+            end = np.minimum.accumulate(np.where(ends, rows, P)[::-1], axis=0)[::-1]
+            start = np.maximum.accumulate(np.where(starts, rows, 0), axis=0)
+            node_force = (np.take_along_axis(load, end[..., None], axis=0)
+                          - np.take_along_axis(load - w, start[..., None], axis=0))
             moment = moment + self.local * node_force
         return nodes, moment.transpose(1, 0, 2)
 
@@ -360,12 +365,12 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     damped = bool(st.ct.any())  # tyre dampers: the deck slope under the wheels is needed
 
     def kinematics(t):
-        """(ψ, ψ', v, r, r') of every axle at times t (K, B, 1), and (x,); ψ' and r' None
+        """(ψ, ψ', v, r, r') of every axle at times t (K, B, 1), and (x,); ψ', v and r' None
         without tyre dampers (the rate of compression is then not needed)."""
         x = st.positions_m(t)
         psi, dpsi = deck.at_points(x, slopes=damped)
         r, r_slope = roads(x, slope=damped)
-        return (psi, dpsi, st.speed0 + st.accel * t, r, r_slope), (x,)
+        return (psi, dpsi, st.speed0 + st.accel * t if damped else None, r, r_slope), (x,)
 
     def forces_now(state, k):
         return emitted.tyre_forces(st.P0, st.kt, st.ct, st.uplift, st.vehicles, k, state)
@@ -411,6 +416,11 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
             record(step, state[0][:, 0], forces, k, iterations)
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
+
+
+ROWS = 2048
+"""(Step, scenario) rows per vectorised call when the maxima are sought: their temporaries
+stay in cache (8192 rows took 1.6 times as long per row on this project's machine)."""
 
 
 class _Recorder:
@@ -517,7 +527,8 @@ class _Recorder:
         """
         st, deck, t = self.st, self.deck, self.st.times.T                   # (S + 1, B)
         live = np.arange(len(t))[:, None] <= st.steps
-        bounds = [self._bounds(slice(a, a + 64)) for a in range(0, len(t), 64)]
+        size = max(1, ROWS // len(st.steps))  # steps per call of _bounds
+        bounds = [self._bounds(slice(a, a + size)) for a in range(0, len(t), size)]
         upper = np.where(live[..., None], np.concatenate([u for u, _ in bounds]), -np.inf)
         columns = np.arange(upper.shape[1])
         promising = np.argmax(upper, axis=0)                           # (B, K)
@@ -527,8 +538,8 @@ class _Recorder:
         exact = np.concatenate([value[:, None], statics], axis=1).reshape(-1, K, K).diagonal(
             axis1=1, axis2=2)
         steps, scenarios = np.nonzero((upper >= exact[None]).any(axis=2))
-        parts = [self._at_loads(steps[a:a + 8192], scenarios[a:a + 8192])
-                 for a in range(0, len(steps), 8192)]
+        parts = [self._at_loads(steps[a:a + ROWS], scenarios[a:a + ROWS])
+                 for a in range(0, len(steps), ROWS)]
         value, node_at, loaded_upper, statics = (np.concatenate(p) for p in zip(*parts,
                                                                                  strict=True))
         best, node, t_max = self._first_largest(steps, scenarios, value, node_at, t, len(columns))
@@ -538,8 +549,8 @@ class _Recorder:
         field_steps = loaded_upper > best[scenarios]  # the steps that may beat it: every node
         s, b = steps[field_steps], scenarios[field_steps]
         found = []
-        for start in range(0, len(s), 4096):
-            ss, bb = s[start:start + 4096], b[start:start + 4096]
+        for start in range(0, len(s), ROWS // 4):  # rows of N − 1 nodes each
+            ss, bb = s[start:start + ROWS // 4], b[start:start + ROWS // 4]
             i, wl, wr = self.beam.point_weights(self._positions(ss, bb))
             field = deck.modal_field(self.modal[ss, bb]) + deck.static_moment(
                 deck.nodal_forces(i, wl, wr, self.forces[ss, bb]))

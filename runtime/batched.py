@@ -331,7 +331,8 @@ def _prepared(emitted, prepared, rows, scheme, h, dt, st: _Stack):
         return [take(v) for v in x] if isinstance(x, (list, tuple)) else x[rows]
 
     new = emitted.prepare(scheme, h[rows], dt[rows], st.mu[rows], st.c[rows], st.k[rows],
-                          st.kt[rows], st.ct[rows], take(st.vehicles), st.P0[rows])
+                          st.kt[rows], st.ct[rows], take(st.vehicles), st.P0[rows],
+                          bool(st.ct.any()))
     if prepared is None:
         return new
 
@@ -347,8 +348,10 @@ def _prepared(emitted, prepared, rows, scheme, h, dt, st: _Stack):
     return prepared
 
 
-KINEMATICS_CHUNK = 32
-"""Steps whose axle kinematics are computed in one vectorised call (they need no state)."""
+KINEMATICS_CHUNK = 8
+"""Steps whose axle kinematics are computed in one vectorised call (they need no state): 8
+steps of a few hundred scenarios keep the temporaries in cache (per step, 32 took twice as
+long on this project's machine)."""
 
 
 def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
@@ -448,7 +451,7 @@ class _Recorder:
 
     def __call__(self, step, q, forces, k, iterations):
         deck = self.deck
-        self.modal[step] = self.st.m * (q + np.einsum("baj,ba->bj", k[0], forces)
+        self.modal[step] = self.st.m * (q + np.matmul(forces[:, None, :], k[0])[:, 0]
                                         * self.static_part)
         self.forces[step] = forces
         self.iterations[step] = iterations

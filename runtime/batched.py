@@ -242,8 +242,6 @@ class _Deck:
              np.zeros((2 * modes, 1))], axis=1)                             # (2J, N + 1)
         self.x = np.array(beam.node_positions_m)                                     # (n,)
         self.local = local_moment_factor(beam.stencil, beam.moment_stencil) * self.dx
-        #: Γ(q, q) + c Δx: the largest static moment anywhere per unit force at node q (m)
-        self.own_influence = self.x * (self.span - self.x) / self.span + self.local
         self.field_bound = np.sqrt(2 / beam.elements)  # |S_j(x)| ≤ √(2/N)
 
     def at_points(self, x_m: np.ndarray, slopes: bool):
@@ -463,30 +461,34 @@ class _Recorder:
         return self.st.positions_m(self.st.times[b, s][..., None], b)
 
     def _loads(self, s, b):
-        """Weights and positions of the K load sets of steps s of scenarios b: the tyre forces,
-        the static loads and (with several vehicles) the first vehicle's static loads."""
+        """Positions (..., A) and the K load sets (..., A, K) of steps s of scenarios b: the tyre
+        forces, the static loads and (with several vehicles) the first vehicle's static loads."""
         st = self.st
         statics = [st.P0] if st.single.all() else [st.P0, st.P0 * st.single]
         loads = np.concatenate([self.forces[s, b][..., None], np.stack(statics, -1)[b]], axis=-1)
-        return self.beam.point_weights(self._positions(s, b)), loads
+        return self._positions(s, b), loads
 
     def _bounds(self, steps: slice):
         """Cheap per step and scenario: an upper bound of each load set's moment maximum
         (S, B, K) and, at mid-span, the dynamic and static moments.
 
         Γ(p, q) = min(x_p, x_q)(L − max(x_p, x_q))/L ≤ Γ(q, q), so a set's static moment is at
-        most Σ_q (Γ(q, q) + c Δx)|w_q|; the dynamic one adds ``dynamic_bound``.
+        most Σ_q (Γ(q, q) + c Δx)|w_q| over the loaded nodes, itself at most
+        Σ_a (x_a (L − x_a)/L + c Δx)|F_a| over the axles on the span (x(L − x) is concave: its
+        interpolation between nodes lies below it); the dynamic one adds ``dynamic_bound``.
         """
         deck, modal = self.deck, self.modal[steps]
         S, B = modal.shape[:2]
         s, b = np.broadcast_to(np.arange(S)[:, None] + (steps.start or 0), (S, B)), \
             np.broadcast_to(np.arange(B), (S, B))
-        (i, wl, wr), loads = self._loads(s, b)                          # (S, B, A[, K])
-        weight = deck.own_influence[i] * np.abs(wl) + deck.own_influence[i + 1] * np.abs(wr)
-        upper = np.einsum("sba,sbak->sbk", weight, np.abs(loads))
+        x, loads = self._loads(s, b)                                    # (S, B, A[, K])
+        own = np.where((x >= 0) & (x <= deck.span), x * (deck.span - x) / deck.span + deck.local,
+                       0.0)
+        upper = np.einsum("sba,sbak->sbk", own, np.abs(loads))
         upper[..., 0] += deck.dynamic_bound(modal)
         if self.mid is None:
             return upper, None
+        i, wl, wr = self.beam.point_weights(x)
         nodes = np.concatenate([i, i + 1], axis=2).reshape(S * B, -1)
         influence = deck.influence(np.full((S * B, 1), self.mid), nodes)[:, 0].reshape(S, B, -1)
         mid = np.einsum("sbq,sbqk->sbk", influence, np.concatenate(
@@ -498,7 +500,8 @@ class _Recorder:
         """Exactly, at the loaded nodes of steps s of scenarios b: the dynamic moment's best
         value and node, its upper bound over every node, and each static set's maximum."""
         deck = self.deck
-        (i, wl, wr), loads = self._loads(s, b)
+        x, loads = self._loads(s, b)
+        i, wl, wr = self.beam.point_weights(x)
         nodes, moments = deck.static_moment_at_loads(i, wl, wr, loads)
         modal = self.modal[s, b]
         dynamic = np.einsum("bpj,bj->bp", deck.shapes.take(nodes, axis=0), modal) \

@@ -277,6 +277,36 @@ class _Deck:
         return (below + self.x * (total - load_below - total_arm / self.span)
                 + self.local * nodal)
 
+    def vehicle_envelope(self, offsets_m: np.ndarray, loads_n: np.ndarray):
+        """One vehicle's largest static moment as a function of its front axle's position x_f.
+
+        Between consecutive breakpoints b_k (an axle on a node) every load stays on the same
+        two nodes with weights linear in x_f, so the FD static moment at each loaded node is a
+        line M_p = a_p + c_p x_f there. Returns b (m) and a (N·m), c (N) per interval and node.
+        """
+        nodes = np.arange(self.n + 2) * self.dx                      # supports included
+        breaks = np.unique((nodes[:, None] + offsets_m[None, :]).ravel())
+        width = np.diff(breaks)
+        probes = np.stack([breaks[:-1] + width / 4, breaks[:-1] + 3 * width / 4])  # (2, K)
+        i, wl, wr = self.beam.point_weights(probes[..., None] - offsets_m)
+        shape = (-1, len(offsets_m))
+        _, moments = self.static_moment_at_loads(
+            i.reshape(shape), wl.reshape(shape), wr.reshape(shape),
+            np.broadcast_to(loads_n, wl.shape).reshape(*shape, 1))
+        moments = moments[..., 0].reshape(2, len(width), -1)          # same nodes at both
+        slope = (moments[1] - moments[0]) / (probes[1] - probes[0])[:, None]
+        return breaks, moments[0] - slope * probes[0][:, None], slope
+
+    @staticmethod
+    def envelope_maximum(envelope, front_m: np.ndarray) -> np.ndarray:
+        """The largest static moment (N·m, at least 0) of ``vehicle_envelope`` at positions x_f."""
+        breaks, intercept, slope = envelope
+        k = np.searchsorted(breaks, front_m, side="right") - 1
+        inside = (k >= 0) & (k < len(breaks) - 1)
+        k = np.clip(k, 0, len(breaks) - 2)
+        values = (intercept[k] + slope[k] * front_m[..., None]).max(axis=-1)
+        return np.where(inside, np.maximum(values, 0.0), 0.0)
+
     def dynamic_bound(self, coefficients: np.ndarray) -> np.ndarray:
         """An upper bound of Σ_j≤J c_j S_j over every node: √(2/N) Σ_j |c_j|."""
         return self.field_bound * np.abs(coefficients).sum(axis=-1)
@@ -393,8 +423,7 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
         chunk = range(first, min(first + KINEMATICS_CHUNK, steps + 1))
         starts = st.times[:, first - 1:chunk.stop - 1]
         ahead = kinematics((starts + scheme.theta * dts[:, first - 1:chunk.stop - 1]).T[..., None])
-        ends = kinematics(st.times[:, first:chunk.stop].T[..., None]) if scheme.theta != 1 \
-            else ahead  # else t_{n+θ} is t_{n+1}
+        ends = kinematics(st.times[:, first:chunk.stop].T[..., None])  # the grid's t_{n+1}
         for j, step in enumerate(chunk):
             changed = np.flatnonzero(dts[:, step - 1] != dt[:, 0])
             if len(changed):  # new step lengths: their scenarios' constants
@@ -446,6 +475,9 @@ class _Recorder:
         self.iterations = np.zeros((steps + 1, B), int)
         self.deflection = np.zeros((steps + 1, B)) if self.mid is not None else None
         self.static_part = 1 / (deck.dx * st.k)  # q_j − p_j/k_j = q_j + Σ ψ_aj F_a/(Δx k_j)
+        #: load sets sought at the loaded nodes: the tyre forces, and with several vehicles
+        #: their static loads (the first vehicle's alone come from its envelope)
+        self.sets = 1 if st.single.all() else 2
 
     def __call__(self, step, q, forces, k, iterations):
         deck = self.deck
@@ -460,12 +492,12 @@ class _Recorder:
         """The axles' x (m) at steps s of scenarios b (arrays of one shape): (..., A)."""
         return self.st.positions_m(self.st.times[b, s][..., None], b)
 
-    def _loads(self, s, b):
-        """Positions (..., A) and the K load sets (..., A, K) of steps s of scenarios b: the tyre
-        forces, the static loads and (with several vehicles) the first vehicle's static loads."""
-        st = self.st
-        statics = [st.P0] if st.single.all() else [st.P0, st.P0 * st.single]
-        loads = np.concatenate([self.forces[s, b][..., None], np.stack(statics, -1)[b]], axis=-1)
+    def _loads(self, s, b, sets: int):
+        """Positions (..., A) and the first ``sets`` load sets (..., A, sets) of steps s of
+        scenarios b: the tyre forces, then the static loads of every vehicle."""
+        loads = self.forces[s, b][..., None]
+        if sets > 1:
+            loads = np.concatenate([loads, self.st.P0[b][..., None]], axis=-1)
         return self._positions(s, b), loads
 
     def _bounds(self, steps: slice):
@@ -481,10 +513,10 @@ class _Recorder:
         S, B = modal.shape[:2]
         s, b = np.broadcast_to(np.arange(S)[:, None] + (steps.start or 0), (S, B)), \
             np.broadcast_to(np.arange(B), (S, B))
-        x, loads = self._loads(s, b)                                    # (S, B, A[, K])
+        x, loads = self._loads(s, b, 2 if self.mid is not None else self.sets)  # (S, B, A, ·)
         own = np.where((x >= 0) & (x <= deck.span), x * (deck.span - x) / deck.span + deck.local,
                        0.0)
-        upper = np.einsum("sba,sbak->sbk", own, np.abs(loads))
+        upper = np.einsum("sba,sbak->sbk", own, np.abs(loads[..., :self.sets]))
         upper[..., 0] += deck.dynamic_bound(modal)
         if self.mid is None:
             return upper, None
@@ -500,7 +532,7 @@ class _Recorder:
         """Exactly, at the loaded nodes of steps s of scenarios b: the dynamic moment's best
         value and node, its upper bound over every node, and each static set's maximum."""
         deck = self.deck
-        x, loads = self._loads(s, b)
+        x, loads = self._loads(s, b, self.sets)
         i, wl, wr = self.beam.point_weights(x)
         nodes, moments = deck.static_moment_at_loads(i, wl, wr, loads)
         modal = self.modal[s, b]
@@ -523,6 +555,25 @@ class _Recorder:
         best[b[first]], where[b[first]], when[b[first]] = value[first], node[first], \
             t[s[first], b[first]]
         return best, where, when
+
+    def _first_vehicle_static(self, t: np.ndarray, live: np.ndarray) -> np.ndarray:
+        """The first vehicle's largest static moment alone over each scenario's steps (B,), from
+        its envelope (``_Deck.vehicle_envelope``), one per distinct axle layout and loads."""
+        st, deck = self.st, self.deck
+        first = int(np.argmax(st.single))                   # its front axle
+        front = st.front0[:, first] + st.speed0[:, first] * t + 0.5 * st.accel[:, first] * t * t
+        front = np.where(live, front, -np.inf)              # −∞: off the bridge, moment 0
+        groups: dict = {}
+        for b in range(len(st.steps)):
+            key = (tuple(st.offset[b, st.single]), tuple(st.P0[b, st.single]))
+            groups.setdefault(key, []).append(b)
+        out = np.zeros(len(st.steps))
+        size = max(1, 16 * ROWS // len(st.steps))
+        for (offsets, loads), columns in groups.items():
+            envelope = deck.vehicle_envelope(np.array(offsets), np.array(loads))
+            out[columns] = np.max([deck.envelope_maximum(envelope, front[a:a + size, columns])
+                                   .max(axis=0) for a in range(0, len(front), size)], axis=0)
+        return out
 
     def peaks(self) -> list[Peaks]:
         """Maxima over nodes and steps, per scenario, with the records.
@@ -549,9 +600,12 @@ class _Recorder:
         value, node_at, loaded_upper, statics = (np.concatenate(p) for p in zip(*parts,
                                                                                  strict=True))
         best, node, t_max = self._first_largest(steps, scenarios, value, node_at, t, len(columns))
-        static = np.full((len(columns), statics.shape[1]), -np.inf)
-        np.maximum.at(static, scenarios, statics)
-        static, single = static[:, 0], static[:, -1]
+        single = self._first_vehicle_static(t, live)
+        if self.sets > 1:
+            static = np.full(len(columns), -np.inf)
+            np.maximum.at(static, scenarios, statics[:, 0])
+        else:
+            static = single
         field_steps = loaded_upper > best[scenarios]  # the steps that may beat it: every node
         s, b = steps[field_steps], scenarios[field_steps]
         found = []

@@ -67,6 +67,8 @@ def test_batched_equals_reference(cases):
         scale = abs(reference.max_moment_n_m)
         assert close(batched.max_moment_n_m, reference.max_moment_n_m, scale)
         assert close(batched.max_static_moment_n_m, reference.max_static_moment_n_m, scale)
+        assert close(batched.max_static_moment_single_n_m,
+                     reference.max_static_moment_single_n_m, scale)
         assert batched.cop == reference.cop
         assert batched.steps == reference.steps
         deflection = reference.midspan["deflection"]
@@ -168,6 +170,25 @@ def test_static_moments_are_the_fd_beams(moment_stencil):
     nodes, at_loads = deck.static_moment_at_loads(i, wl, wr, forces[..., None])
     assert np.allclose(at_loads[..., 0], np.take_along_axis(field, nodes, axis=1), rtol=1e-12)
     assert np.allclose(np.maximum(at_loads[..., 0].max(axis=1), 0), field.max(axis=1))
+
+
+@pytest.mark.parametrize("moment_stencil", [3, 5])
+def test_vehicle_envelope_is_the_loaded_nodes_maximum(moment_stencil):
+    """The envelope's lines give, at any front position, the largest FD static moment of the
+    vehicle's loads (to rounding: the lines come from two points of each interval), also with
+    the vehicle partly on the span and axles in one element."""
+    from vbigen.runtime.batched import _Deck
+    from vbigen.runtime.bridge import beam_from_preset
+
+    beam = beam_from_preset("paper-15", elements=40, moment_stencil=moment_stencil)
+    deck = _Deck(beam, 4)
+    offsets, loads = np.array([0.0, 0.2, 3.5, 4.8]), np.array([3e4, 5e4, 8e4, 8e4])
+    front = np.random.default_rng(2).uniform(-1.0, 21.0, 400)
+    i, wl, wr = beam.point_weights(front[:, None] - offsets)
+    _, moments = deck.static_moment_at_loads(i, wl, wr, np.broadcast_to(loads, i.shape)[..., None])
+    expected = np.maximum(moments[..., 0].max(axis=1), 0.0)
+    found = deck.envelope_maximum(deck.vehicle_envelope(offsets, loads), front)
+    assert np.allclose(found, expected, rtol=0, atol=1e-12 * expected.max())
 
 
 def test_batched_needs_the_five_point_beam_stencil():

@@ -207,12 +207,12 @@ def fig_aashto(rows, save):
             line = _plot(ax, _single(rows, span, profile), "daf", LINES[profile],
                          color=color, label=f"L = {span:g} m, {profile}")
             color = line.get_color()
-            speeds = sorted({r["v1_m_s"] for r in rows if uses(r, "congestion")
-                             and r["span_m"] == span and r["profile"] == profile})
-            envelope = [max(r["daf"] for r in rows if uses(r, "congestion")
-                            and r["span_m"] == span and r["profile"] == profile
-                            and r["v1_m_s"] == v) for v in speeds]
-            bx.plot(speeds, envelope, LINES[profile], color=color,
+            envelope: dict[float, float] = {}  # V1: the largest daf over v2
+            for r in rows:
+                if uses(r, "congestion") and r["span_m"] == span and r["profile"] == profile:
+                    envelope[r["v1_m_s"]] = max(envelope.get(r["v1_m_s"], -np.inf), r["daf"])
+            speeds = sorted(envelope)
+            bx.plot(speeds, [envelope[v] for v in speeds], LINES[profile], color=color,
                     label=f"L = {span:g} m, {profile}")
     for a in (ax, bx):
         a.axhline(AASHTO_IM, color="black", lw=1.4, label="AASHTO IM 33 % (1.33)")

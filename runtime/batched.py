@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import importlib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from types import ModuleType
 
 import numpy as np
@@ -95,11 +95,26 @@ class _Stack:
     vehicles: list          # per slot: (M, C_s, K_s, W), each with the batch axis first
     uplift: np.ndarray      # (B, 1) bool
 
+    def rows(self, keep: np.ndarray) -> _Stack:
+        """The constants of scenarios ``keep`` only."""
+        return replace(self, vehicles=_take(self.vehicles, keep), **{
+            f.name: getattr(self, f.name)[keep] for f in fields(self)
+            if f.name not in ("single", "vehicles")})
+
     def positions_m(self, t: np.ndarray, rows=slice(None)) -> np.ndarray:
         """Every axle's x (m) at times t (s): t (..., B, 1) for all scenarios, or (..., 1) with
         ``rows`` (...) the scenario of each time."""
         x = (self.front0[rows] - self.offset[rows]) + self.speed0[rows] * t
         return x + 0.5 * self.accel[rows] * t * t if self.accel.any() else x
+
+
+def _take(x, rows):
+    """Rows ``rows`` of every array in a nest of lists, tuples and dicts of arrays."""
+    if isinstance(x, dict):
+        return {key: _take(value, rows) for key, value in x.items()}
+    if isinstance(x, (list, tuple)):
+        return type(x)(_take(value, rows) for value in x)
+    return x[rows]
 
 
 def _check_structure(cases: list[Case]) -> None:
@@ -355,11 +370,8 @@ class _Deck:
 def _prepared(emitted, prepared, rows, scheme, h, dt, st: _Stack):
     """The emitted step's constants with those of scenarios ``rows`` made for their new step
     lengths h = θΔt, Δt (the others kept)."""
-    def take(x):
-        return [take(v) for v in x] if isinstance(x, (list, tuple)) else x[rows]
-
     new = emitted.prepare(scheme, h[rows], dt[rows], st.mu[rows], st.c[rows], st.k[rows],
-                          st.kt[rows], st.ct[rows], take(st.vehicles), st.P0[rows],
+                          st.kt[rows], st.ct[rows], _take(st.vehicles, rows), st.P0[rows],
                           bool(st.ct.any()))
     if prepared is None:
         return new
@@ -376,6 +388,8 @@ def _prepared(emitted, prepared, rows, scheme, h, dt, st: _Stack):
     return prepared
 
 
+COMPACT_FRACTION = 1 / 8
+"""The batch drops its finished scenarios once they are this share of those running."""
 KINEMATICS_CHUNK = 8
 """Steps whose axle kinematics are computed in one vectorised call (they need no state): 8
 steps of a few hundred scenarios keep the temporaries in cache (per step, 32 took twice as
@@ -391,20 +405,21 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     deck = _Deck(beam, modes)
     emitted = step_module(tuple((c.vehicle.mass_matrix.shape[0], len(c.vehicle.axles))
                                 for c in cases[0].event.crossings))
-    roads = _Roads(systems)
     B = st.P0.shape[0]
     damped = bool(st.ct.any())  # tyre dampers: the deck slope under the wheels is needed
+    # the scenarios still running (rows of the full batch), their constants and roads
+    alive, cur, roads = np.arange(B), st, _Roads(systems)
 
     def kinematics(t):
-        """(ψ, ψ', v, r, r') of every axle at times t (K, B, 1), and (x,); ψ', v and r' None
-        without tyre dampers (the rate of compression is then not needed)."""
-        x = st.positions_m(t)
+        """(ψ, ψ', v, r, r') of every running axle at times t (K, B, 1), and (x,); ψ', v and r'
+        None without tyre dampers (the rate of compression is then not needed)."""
+        x = cur.positions_m(t)
         psi, dpsi = deck.at_points(x, slopes=damped)
         r, r_slope = roads(x, slope=damped)
-        return (psi, dpsi, st.speed0 + st.accel * t if damped else None, r, r_slope), (x,)
+        return (psi, dpsi, cur.speed0 + cur.accel * t if damped else None, r, r_slope), (x,)
 
     def forces_now(state, k):
-        return emitted.tyre_forces(st.P0, st.kt, st.ct, st.uplift, st.vehicles, k, state)
+        return emitted.tyre_forces(cur.P0, cur.kt, cur.ct, cur.uplift, cur.vehicles, k, state)
 
     def at(chunk, j):
         return tuple(None if part is None else part[j] for part in chunk)
@@ -415,35 +430,42 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
                                           st.vehicles, k0)
     steps = int(st.steps.max())
     record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan)
-    record(0, state[0][:, 0], forces, k0, np.zeros(B, int))
+    record(0, alive, state[0][:, 0], forces, k0, np.zeros(B, int))
     theta_beta_gamma = (scheme.theta, scheme.beta, scheme.gamma)
     dts = np.stack([step_lengths(t) for t in st.times])
     dt, prepared = np.full((B, 1), np.nan), None
     for first in range(1, steps + 1, KINEMATICS_CHUNK):
+        done = cur.steps < first
+        if done.sum() >= max(1, len(alive) * COMPACT_FRACTION):  # leave the finished out
+            keep = np.flatnonzero(~done)
+            alive, cur = alive[keep], cur.rows(keep)
+            roads = _Roads([systems[b] for b in alive])
+            dts, dt, prepared, state, forces = _take((dts, dt, prepared, state, forces), keep)
         chunk = range(first, min(first + KINEMATICS_CHUNK, steps + 1))
-        starts = st.times[:, first - 1:chunk.stop - 1]
+        starts = cur.times[:, first - 1:chunk.stop - 1]
         ahead = kinematics((starts + scheme.theta * dts[:, first - 1:chunk.stop - 1]).T[..., None])
-        ends = kinematics(st.times[:, first:chunk.stop].T[..., None])  # the grid's t_{n+1}
+        ends = kinematics(cur.times[:, first:chunk.stop].T[..., None])  # the grid's t_{n+1}
         for j, step in enumerate(chunk):
             changed = np.flatnonzero(dts[:, step - 1] != dt[:, 0])
             if len(changed):  # new step lengths: their scenarios' constants
                 dt = dts[:, step - 1:step]
                 h = scheme.theta * dt
-                prepared = _prepared(emitted, prepared, changed, theta_beta_gamma, h, dt, st)
+                prepared = _prepared(emitted, prepared, changed, theta_beta_gamma, h, dt, cur)
             k, where = at(ahead[0], j), at(ahead[1], j)
-            state, forces, iterations = emitted.step(prepared, state, k, st.P0, st.kt, st.ct,
-                                                     beam.dx_m, st.uplift, forces > 0)
+            state, forces, iterations = emitted.step(prepared, state, k, cur.P0, cur.kt,
+                                                     cur.ct, beam.dx_m, cur.uplift, forces > 0)
             if iterations.max() > emitted.MAX_ACTIVE_SET_ITERATIONS:
                 b = int(np.argmax(iterations))
                 axle = int(np.argmax(forces[b] <= 0))
                 raise ConvergenceError(
                     f"the contact set did not settle at t = "
-                    f"{float(st.times[b, step - 1] + h[b, 0]):.6g} s in scenario {b + 1} "
-                    f"({describe_axle(systems[b], axle)}, x = {where[0][b, axle]:.4g} m): it "
-                    f"kept changing after {emitted.MAX_ACTIVE_SET_ITERATIONS} iterations")
+                    f"{float(cur.times[b, step - 1] + h[b, 0]):.6g} s in scenario "
+                    f"{alive[b] + 1} ({describe_axle(systems[alive[b]], axle)}, x = "
+                    f"{where[0][b, axle]:.4g} m): it kept changing after "
+                    f"{emitted.MAX_ACTIVE_SET_ITERATIONS} iterations")
             k, where = at(ends[0], j), at(ends[1], j)
             forces = forces_now(state, k)
-            record(step, state[0][:, 0], forces, k, iterations)
+            record(step, alive, state[0][:, 0], forces, k, iterations)
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
 
@@ -479,14 +501,15 @@ class _Recorder:
         #: their static loads (the first vehicle's alone come from its envelope)
         self.sets = 1 if st.single.all() else 2
 
-    def __call__(self, step, q, forces, k, iterations):
-        deck = self.deck
-        self.modal[step] = self.st.m * (q + np.matmul(forces[:, None, :], k[0])[:, 0]
-                                        * self.static_part)
-        self.forces[step] = forces
-        self.iterations[step] = iterations
+    def __call__(self, step, rows, q, forces, k, iterations):
+        """Keep step ``step`` of the running scenarios ``rows`` (indices of the batch)."""
+        rows = slice(None) if len(rows) == len(self.st.steps) else rows
+        self.modal[step, rows] = self.st.m[rows] * (
+            q + np.matmul(forces[:, None, :], k[0])[:, 0] * self.static_part[rows])
+        self.forces[step, rows] = forces
+        self.iterations[step, rows] = iterations
         if self.deflection is not None:
-            self.deflection[step] = q @ deck.shapes[self.mid]
+            self.deflection[step, rows] = q @ self.deck.shapes[self.mid]
 
     def _positions(self, s, b):
         """The axles' x (m) at steps s of scenarios b (arrays of one shape): (..., A)."""

@@ -144,14 +144,15 @@ CHUNK_CASES = 240
 """Cases of one structure per ``simulate_many`` call."""
 CHUNK_SCENARIO_STEPS = 2_000_000
 """At most this many scenario-steps (cases × steps of the longest) per chunk: the batched
-solver keeps about 260 bytes per scenario-step (modal coefficients, forces and positions for
-the maxima at the end, contact flags, iterations), so a chunk stays near 520 MB."""
-STEP_OVERHEAD_S = 3e-4
-SCENARIO_STEP_S = 1.7e-5
+solver keeps about 150 bytes per scenario-step (modal coefficients, forces and iterations for
+the maxima at the end), so a chunk's records stay near 300 MB."""
+STEP_OVERHEAD_S = 1.7e-4
+SCENARIO_STEP_S = 9.6e-6
 """Cost model of a batch, for cutting chunks and the printed estimate: a fixed time per step of
-the batch and a time per scenario-step (with 8 modes about 7–10 µs per scenario-step for one
-truck and 16–19 µs for two, whatever the elements; 16.8 µs averaged over the full study on two
-workers: 210.3 s × 2 for 25.0 million scenario-steps)."""
+the batch and a time per scenario-step, both times the longest case's steps (the batch drops
+finished cases as it goes, but chunks of similar lengths still ran faster than fewer, larger
+chunks of mixed lengths). ``bench/batch_cost.py`` fits them on one core; the full study on two
+workers takes about 9.6 µs per scenario-step."""
 WORKERS = 2
 
 ID_KEYS = ("span_m", "preset", "profile", "vehicle", "vehicle_params", "v1_m_s", "v2_m_s",

@@ -1,0 +1,44 @@
+"""The study's cost model: time per batch step against the batch size, fitted.
+
+    python bench/batch_cost.py
+
+Runs the first 8, 32, 120 and 240 congestion runs of the largest chunk on 25 m and 70 m (the
+study's resolution, one process, best CPU time of two) and fits time per step of the longest
+case = overhead + B × time per scenario-step, the two constants ``STEP_OVERHEAD_S`` and
+``SCENARIO_STEP_S`` of ``runtime/studies/paper.py``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from vbigen.runtime.studies.paper import build_plan, chunks, execute_chunk
+
+SIZES = (8, 32, 120, 240)
+
+
+def main() -> None:
+    runs = list(build_plan())
+    print(f"{'span (m)':>8} {'B':>4} {'steps':>6} {'per step (µs)':>14}")
+    for span in (25.0, 70.0):
+        largest = max(chunks([r for r in runs if r["span_m"] == span and r["v2_m_s"] > 0]),
+                      key=len)
+        points = []
+        for size in SIZES:
+            batch = largest[:size]
+            best = np.inf
+            for _ in range(2):
+                start = time.process_time()
+                output = execute_chunk(batch)
+                best = min(best, time.process_time() - start)
+            steps = max(row["steps"] for row in output.rows)
+            points.append((len(batch), best / steps))
+            print(f"{span:>8.0f} {len(batch):>4} {steps:>6} {best / steps * 1e6:>14.0f}")
+        slope, overhead = np.polyfit(*zip(*points, strict=True), 1)
+        print(f"{span:>8.0f} fit: {overhead * 1e6:.0f} µs per step + {slope * 1e6:.2f} µs per "
+              "scenario-step")
+
+
+if __name__ == "__main__":
+    main()

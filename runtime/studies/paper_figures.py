@@ -6,7 +6,10 @@ carry units; where the paper gives numbers (Table 4 maxima) they are drawn as ma
 
 from __future__ import annotations
 
+import io
+import multiprocessing
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -227,23 +230,46 @@ def fig_aashto(rows, save):
     save(fig, "daf_vs_speed_aashto")
 
 
-def write_figures(rows: list[dict], histories: dict, directory: Path,
-                  write: Callable[[Path, Callable[[Path], None]], None]) -> list[Path]:
-    """Every figure as ``directory/<name>.png``, each through ``write`` (atomic)."""
-    paths = []
+_ROWS: list[dict] = []
+"""The runs a figure process draws from (set once per process by ``_keep_rows``)."""
+
+
+def _keep_rows(rows: list[dict]) -> None:
+    _ROWS[:] = rows
+
+
+def _render(task) -> list[tuple[str, bytes]]:
+    """Draw one task's figures: (name, PNG bytes) each."""
+    function, args = task
+    out = []
 
     def save(fig, name):
-        path = directory / f"{name}.png"
-        write(path, lambda p: fig.savefig(p, format="png", dpi=100))
-        paths.append(path)
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=100)
+        out.append((name, buffer.getvalue()))
 
-    fig06(rows, histories, save)
-    fig07(rows, save)
-    for span in SPANS_M:
-        fig_single(rows, span, save)
-    for profile in PROFILES:
-        fig_surface(rows, profile, save)
-    for span in SPANS_M:
-        fig_congestion(rows, span, save)
-    fig_aashto(rows, save)
+    function(_ROWS, *args, save)
+    return out
+
+
+def write_figures(rows: list[dict], histories: dict, directory: Path,
+                  write: Callable[[Path, Callable[[Path], None]], None],
+                  workers: int = 1) -> list[Path]:
+    """Every figure as ``directory/<name>.png``, each through ``write`` (atomic), drawn on
+    ``workers`` processes (each gets the runs once)."""
+    tasks = ([(fig06, (histories,)), (fig07, ())] + [(fig_single, (s,)) for s in SPANS_M]
+             + [(fig_surface, (p,)) for p in PROFILES]
+             + [(fig_congestion, (s,)) for s in SPANS_M] + [(fig_aashto, ())])
+    if workers > 1:
+        context = multiprocessing.get_context("forkserver")
+        with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=context,
+                                 initializer=_keep_rows, initargs=(rows,)) as pool:
+            drawn = list(pool.map(_render, tasks))
+    else:
+        _keep_rows(rows)
+        drawn = [_render(task) for task in tasks]
+    paths = []
+    for name, png in (figure for figures in drawn for figure in figures):
+        paths.append(directory / f"{name}.png")
+        write(paths[-1], lambda p, png=png: p.write_bytes(png))
     return paths

@@ -51,7 +51,8 @@ def write_outputs(result: StudyResult, histories: dict, finish_timing: Callable[
     write_parquet(files[1], histories_table(result.rows, histories))
     atomic_text(files[2], table4_csv(result.table4))
     atomic_text(files[3], table4_markdown(result))
-    files += write_figures(result.rows, histories, out / "figures", atomic_write)
+    files += write_figures(result.rows, histories, out / "figures", atomic_write,
+                           workers=result.timing.workers)
     result.timing = finish_timing()
     files.append(out / "report.md")
     atomic_text(files[-1], report(result))

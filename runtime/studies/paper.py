@@ -326,9 +326,14 @@ def build_plan(quick: bool = False) -> Plan:
 
 
 def _vehicle(model: str, params: dict | None):
+    return _loaded_vehicle(model, json.dumps(params or {}, sort_keys=True))
+
+
+@lru_cache(maxsize=64)
+def _loaded_vehicle(model: str, params_json: str):
     from ..vehicles import load_vehicle
 
-    return load_vehicle(model, dict(params or {}))
+    return load_vehicle(model, json.loads(params_json))
 
 
 def _speeds(run: dict) -> list[float]:

@@ -236,8 +236,8 @@ class _Deck:
 
     Modes above J follow the axle forces statically (mode acceleration): their moment is
     kept in full, through the FD static moment field, and their deflection under the wheels
-    (about Σ_j>J j⁻⁴/Σ_j j⁻⁴ of the deck's static flexibility, 1.1e-3 at J = 6) is left out of
-    the contact; together with the modes' dynamics J = 6 moved the DAF by at most 0.030 %
+    (about Σ_j>J j⁻⁴/Σ_j j⁻⁴ of the deck's static flexibility, 1.8e-3 at J = 5) is left out of
+    the contact; together with the modes' dynamics J = 5 moved the DAF by at most 0.047 %
     against all modes (bench/study_convergence.py). With the 5-point
     beam stencil (D4 = D2², DESIGN §3) the FD static moment under nodal forces F is the exact
     beam's, M_p = Σ_q min(x_p, x_q)(L − max(x_p, x_q))/L F_q, plus c Δx F_p at the loaded

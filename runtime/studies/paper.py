@@ -75,10 +75,10 @@ rear axle off) in at least 2000 steps. The study's rule is ``solver.adaptive_ste
 travel per step of (L + truck length)/2000 for the vehicles on the bridge (12.7 mm at 15 m,
 40.2 mm at 70 m), at most 1/20 of the highest vehicle period, and larger steps (at most 1/20
 of the beam's first period) while no vehicle is on the bridge."""
-MODES = 6
+MODES = 5
 """Sine modes integrated by the batched solver; the rest follow the axle forces statically
 (see ``bench/study_convergence.py`` for the DAF against all N − 1 modes)."""
-MEASURED_CONVERGENCE_PCT = {"halved": 0.112, "all_modes": 0.030, "cases": 44}
+MEASURED_CONVERGENCE_PCT = {"halved": 0.107, "all_modes": 0.047, "cases": 44}
 """Largest |DAF change| (%) over the sample of ``bench/study_convergence.py`` when Δx and Δt
 are halved ("halved") and when all N − 1 modes are integrated ("all_modes")."""
 

@@ -146,13 +146,13 @@ CHUNK_SCENARIO_STEPS = 2_000_000
 """At most this many scenario-steps (cases × steps of the longest) per chunk: the batched
 solver keeps about 150 bytes per scenario-step (modal coefficients, forces and iterations for
 the maxima at the end), so a chunk's records stay near 300 MB."""
-STEP_OVERHEAD_S = 1.7e-4
-SCENARIO_STEP_S = 9.6e-6
+STEP_OVERHEAD_S = 1.3e-4
+SCENARIO_STEP_S = 7.3e-6
 """Cost model of a batch, for cutting chunks and the printed estimate: a fixed time per step of
 the batch and a time per scenario-step, both times the longest case's steps (the batch drops
 finished cases as it goes, but chunks of similar lengths still ran faster than fewer, larger
 chunks of mixed lengths). ``bench/batch_cost.py`` fits them on one core; the full study on two
-workers takes about 9.6 µs per scenario-step."""
+workers takes 6.8–7.6 µs per scenario-step."""
 WORKERS = 2
 
 ID_KEYS = ("span_m", "preset", "profile", "vehicle", "vehicle_params", "v1_m_s", "v2_m_s",

@@ -245,7 +245,7 @@ def report(result: StudyResult) -> str:
     out += _table4_section(result)
     out += _single_section(rows)
     out += _damping_section(rows)
-    out += _fig6_section(rows, result)
+    out += _fig6_section(rows)
     out += _mass70_section(rows)
     out += _aashto_section(rows)
     out += ["## Timings", "",
@@ -331,7 +331,7 @@ def _damping_section(rows) -> list[str]:
     return lines
 
 
-def _fig6_section(rows, result) -> list[str]:
+def _fig6_section(rows) -> list[str]:
     lines = ["## The moving oscillator (Fig 6)", ""]
     runs = _runs(rows, "fig06")
     for r in runs:

@@ -392,8 +392,8 @@ COMPACT_FRACTION = 1 / 8
 """The batch drops its finished scenarios once they are this share of those running."""
 KINEMATICS_CHUNK = 8
 """Steps whose axle kinematics are computed in one vectorised call (they need no state): 8
-steps of a few hundred scenarios keep the temporaries in cache (per step, 32 took twice as
-long on this project's machine)."""
+steps of a few hundred scenarios keep the temporaries in cache (longer chunks ran slower per
+step on this project's machine)."""
 
 
 def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
@@ -472,7 +472,7 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
 
 ROWS = 2048
 """(Step, scenario) rows per vectorised call when the maxima are sought: their temporaries
-stay in cache (8192 rows took 1.6 times as long per row on this project's machine)."""
+stay in cache (much longer calls ran slower per row on this project's machine)."""
 
 
 class _Recorder:

@@ -101,11 +101,16 @@ class _Stack:
             f.name: getattr(self, f.name)[keep] for f in fields(self)
             if f.name not in ("single", "vehicles")})
 
+    def fronts_m(self, t: np.ndarray, rows=slice(None), axles=slice(None)) -> np.ndarray:
+        """The front axle's x (m) of each axle's vehicle at times t (s), broadcast against
+        ``front0[rows, axles]``."""
+        x = self.front0[rows, axles] + self.speed0[rows, axles] * t
+        return x + 0.5 * self.accel[rows, axles] * t * t if self.accel.any() else x
+
     def positions_m(self, t: np.ndarray, rows=slice(None)) -> np.ndarray:
         """Every axle's x (m) at times t (s): t (..., B, 1) for all scenarios, or (..., 1) with
         ``rows`` (...) the scenario of each time."""
-        x = (self.front0[rows] - self.offset[rows]) + self.speed0[rows] * t
-        return x + 0.5 * self.accel[rows] * t * t if self.accel.any() else x
+        return self.fronts_m(t, rows) - self.offset[rows]
 
 
 def _take(x, rows):
@@ -115,6 +120,18 @@ def _take(x, rows):
     if isinstance(x, (list, tuple)):
         return type(x)(_take(value, rows) for value in x)
     return x[rows]
+
+
+def _put(into, rows, part) -> None:
+    """Write ``part`` into rows ``rows`` of every array of the nest ``into`` (as ``_take``)."""
+    if isinstance(into, dict):
+        for key, value in into.items():
+            _put(value, rows, part[key])
+    elif isinstance(into, (list, tuple)):
+        for value, new in zip(into, part, strict=True):
+            _put(value, rows, new)
+    else:
+        into[rows] = part
 
 
 def _check_structure(cases: list[Case]) -> None:
@@ -375,16 +392,7 @@ def _prepared(emitted, prepared, rows, scheme, h, dt, st: _Stack):
                           bool(st.ct.any()))
     if prepared is None:
         return new
-
-    def put(into, part):
-        if isinstance(into, (list, tuple)):
-            for i, p in zip(into, part, strict=True):
-                put(i, p)
-        else:
-            into[rows] = part
-
-    for key, part in new.items():
-        put(prepared[key], part)
+    _put(prepared, rows, new)
     return prepared
 
 
@@ -411,12 +419,12 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     alive, cur, roads = np.arange(B), st, _Roads(systems)
 
     def kinematics(t):
-        """(ψ, ψ', v, r, r') of every running axle at times t (K, B, 1), and (x,); ψ', v and r'
+        """(ψ, ψ', v, r, r') of every running axle at times t (K, B, 1), and x; ψ', v and r'
         None without tyre dampers (the rate of compression is then not needed)."""
         x = cur.positions_m(t)
         psi, dpsi = deck.at_points(x, slopes=damped)
         r, r_slope = roads(x, slope=damped)
-        return (psi, dpsi, cur.speed0 + cur.accel * t if damped else None, r, r_slope), (x,)
+        return (psi, dpsi, cur.speed0 + cur.accel * t if damped else None, r, r_slope), x
 
     def forces_now(state, k):
         return emitted.tyre_forces(cur.P0, cur.kt, cur.ct, cur.uplift, cur.vehicles, k, state)
@@ -425,12 +433,12 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
         return tuple(None if part is None else part[j] for part in chunk)
 
     # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
-    k0, where = (at(part, 0) for part in kinematics(st.times[None, :, :1]))
+    k0 = at(kinematics(st.times[None, :, :1])[0], 0)
     state, forces = emitted.initial_state(beam.dx_m, st.mu, st.P0, st.kt, st.ct, st.uplift,
                                           st.vehicles, k0)
     steps = int(st.steps.max())
     record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan)
-    record(0, alive, state[0][:, 0], forces, k0, np.zeros(B, int))
+    record(0, state[0][:, 0], forces, k0, np.zeros(B, int))
     theta_beta_gamma = (scheme.theta, scheme.beta, scheme.gamma)
     dts = np.stack([step_lengths(t) for t in st.times])
     dt, prepared = np.full((B, 1), np.nan), None
@@ -441,17 +449,19 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
             alive, cur = alive[keep], cur.rows(keep)
             roads = _Roads([systems[b] for b in alive])
             dts, dt, prepared, state, forces = _take((dts, dt, prepared, state, forces), keep)
+            record.running(alive)
         chunk = range(first, min(first + KINEMATICS_CHUNK, steps + 1))
         starts = cur.times[:, first - 1:chunk.stop - 1]
-        ahead = kinematics((starts + scheme.theta * dts[:, first - 1:chunk.stop - 1]).T[..., None])
-        ends = kinematics(cur.times[:, first:chunk.stop].T[..., None])  # the grid's t_{n+1}
+        ahead, ahead_x = kinematics(
+            (starts + scheme.theta * dts[:, first - 1:chunk.stop - 1]).T[..., None])
+        ends, _ = kinematics(cur.times[:, first:chunk.stop].T[..., None])  # the grid's t_{n+1}
         for j, step in enumerate(chunk):
             changed = np.flatnonzero(dts[:, step - 1] != dt[:, 0])
             if len(changed):  # new step lengths: their scenarios' constants
                 dt = dts[:, step - 1:step]
                 h = scheme.theta * dt
                 prepared = _prepared(emitted, prepared, changed, theta_beta_gamma, h, dt, cur)
-            k, where = at(ahead[0], j), at(ahead[1], j)
+            k = at(ahead, j)
             state, forces, iterations = emitted.step(prepared, state, k, cur.P0, cur.kt,
                                                      cur.ct, beam.dx_m, cur.uplift, forces > 0)
             if iterations.max() > emitted.MAX_ACTIVE_SET_ITERATIONS:
@@ -461,11 +471,11 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
                     f"the contact set did not settle at t = "
                     f"{float(cur.times[b, step - 1] + h[b, 0]):.6g} s in scenario "
                     f"{alive[b] + 1} ({describe_axle(systems[alive[b]], axle)}, x = "
-                    f"{where[0][b, axle]:.4g} m): it kept changing after "
+                    f"{ahead_x[j, b, axle]:.4g} m): it kept changing after "
                     f"{emitted.MAX_ACTIVE_SET_ITERATIONS} iterations")
-            k, where = at(ends[0], j), at(ends[1], j)
+            k = at(ends, j)
             forces = forces_now(state, k)
-            record(step, alive, state[0][:, 0], forces, k, iterations)
+            record(step, state[0][:, 0], forces, k, iterations)
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
 
@@ -481,11 +491,11 @@ class _Recorder:
     The dynamic moment is Σ_j≤J m_j S_j (q_j − p_j/k_j) plus the static moment of the tyre
     forces (m_j the moment stencil's eigenvalues, p_j the modal load): the first J modes'
     dynamic part over the static field of all modes; with J = N − 1 it is S (m ⊙ q). Per step
-    the run keeps the J coefficients, the forces and the axle positions; at the end (``peaks``)
-    the maxima are found from bounds: the static part's maximum lies at a loaded node, the
-    dynamic part is at most √(2/N) Σ_j |m_j (q_j − p_j/k_j)|, so only steps whose bound can
-    beat a value already found are evaluated exactly, and only those whose loaded-node bound
-    still can on every node.
+    the run keeps the J coefficients and the forces (positions follow from the time); at the
+    end (``peaks``) the maxima are found from bounds: the static part's maximum lies at a loaded
+    node, the dynamic part is at most √(2/N) Σ_j |m_j (q_j − p_j/k_j)|, so only steps whose
+    bound can beat a value already found are evaluated exactly, and only those whose
+    loaded-node bound still can on every node.
     """
 
     def __init__(self, st: _Stack, deck: _Deck, beam, B: int, A: int, steps: int,
@@ -497,15 +507,21 @@ class _Recorder:
         self.iterations = np.zeros((steps + 1, B), int)
         self.deflection = np.zeros((steps + 1, B)) if self.mid is not None else None
         self.static_part = 1 / (deck.dx * st.k)  # q_j − p_j/k_j = q_j + Σ ψ_aj F_a/(Δx k_j)
+        self.running(np.arange(B))
         #: load sets sought at the loaded nodes: the tyre forces, and with several vehicles
         #: their static loads (the first vehicle's alone come from its envelope)
         self.sets = 1 if st.single.all() else 2
 
-    def __call__(self, step, rows, q, forces, k, iterations):
-        """Keep step ``step`` of the running scenarios ``rows`` (indices of the batch)."""
-        rows = slice(None) if len(rows) == len(self.st.steps) else rows
-        self.modal[step, rows] = self.st.m[rows] * (
-            q + np.matmul(forces[:, None, :], k[0])[:, 0] * self.static_part[rows])
+    def running(self, rows: np.ndarray) -> None:
+        """The scenarios (indices of the batch) that the following steps come from."""
+        self.rows = slice(None) if len(rows) == len(self.st.steps) else rows
+        self.moment_factor, self.static_factor = self.st.m[rows], self.static_part[rows]
+
+    def __call__(self, step, q, forces, k, iterations):
+        """Keep step ``step`` of the running scenarios."""
+        rows = self.rows
+        self.modal[step, rows] = self.moment_factor * (
+            q + np.matmul(forces[:, None, :], k[0])[:, 0] * self.static_factor)
         self.forces[step, rows] = forces
         self.iterations[step, rows] = iterations
         if self.deflection is not None:
@@ -583,8 +599,7 @@ class _Recorder:
         """The first vehicle's largest static moment alone over each scenario's steps (B,), from
         its envelope (``_Deck.vehicle_envelope``), one per distinct axle layout and loads."""
         st, deck = self.st, self.deck
-        first = int(np.argmax(st.single))                   # its front axle
-        front = st.front0[:, first] + st.speed0[:, first] * t + 0.5 * st.accel[:, first] * t * t
+        front = st.fronts_m(t, axles=int(np.argmax(st.single)))   # (S + 1, B)
         front = np.where(live, front, -np.inf)              # −∞: off the bridge, moment 0
         groups: dict = {}
         for b in range(len(st.steps)):
@@ -603,7 +618,8 @@ class _Recorder:
 
         Three passes: cheap bounds for every step; exact loaded-node values for the steps whose
         bound reaches the exact value at each scenario's most promising step; every node for the
-        steps whose loaded-node bound still exceeds the best found.
+        steps whose loaded-node bound still exceeds the best found. The first vehicle's static
+        maximum alone comes from its envelope.
         """
         st, deck, t = self.st, self.deck, self.st.times.T                   # (S + 1, B)
         live = np.arange(len(t))[:, None] <= st.steps

@@ -68,10 +68,12 @@ def _describe(args) -> int:
 def _simulate(args) -> int:
     from importlib.resources import files
 
+    from .case import load_case
     from .simulate import simulate
 
     path = args.case or files("vbigen.runtime").joinpath("default_case.toml")
-    result = simulate(Path(str(path)))
+    case = load_case(Path(str(path)))
+    result = simulate(case)
     summary = result.summary()
     if args.history:
         summary["midspan"] = {key: list(map(float, value))
@@ -82,7 +84,7 @@ def _simulate(args) -> int:
         print(json.dumps(summary, indent=2))
         return 0
     print(f"case: {path}")
-    smallest = "at least " if result.dt_rule.startswith("adaptive") else ""
+    smallest = "at least " if case.times_s is not None else ""  # an adaptive grid
     print(f"solver: {result.solver}, {result.steps} steps of {smallest}"
           f"{result.dt_s * 1e3:.4g} ms ({result.dt_rule}), at most {result.iterations_max} "
           "iterations a step")

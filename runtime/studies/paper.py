@@ -494,9 +494,20 @@ def execute_chunk(chunk: list[dict]) -> ChunkOutput:
                        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 
-def _ignore_sigint() -> None:
-    """Workers leave Ctrl-C to the main process, which stops them."""
+def _start_worker(initializer: Callable | None, initargs: tuple) -> None:
+    """Workers leave Ctrl-C to the main process, which stops them; then ``initializer``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if initializer is not None:
+        initializer(*initargs)
+
+
+def worker_pool(workers: int, initializer: Callable | None = None,
+                initargs: tuple = ()) -> ProcessPoolExecutor:
+    """A pool of ``workers`` forkserver processes (this module preloaded) that ignore Ctrl-C."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload([__name__])
+    return ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                               initializer=_start_worker, initargs=(initializer, initargs))
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:
@@ -520,10 +531,7 @@ def execute(todo: list[list[dict]], workers: int) -> Iterator[ChunkOutput]:
         for chunk in todo:
             yield execute_chunk(chunk)
         return
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload([__name__])
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context,
-                               initializer=_ignore_sigint)
+    pool = worker_pool(min(workers, len(todo)))
     try:
         futures = [pool.submit(execute_chunk, chunk) for chunk in todo]
         for future in as_completed(futures):

@@ -7,9 +7,7 @@ carry units; where the paper gives numbers (Table 4 maxima) they are drawn as ma
 from __future__ import annotations
 
 import io
-import multiprocessing
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +22,7 @@ from .paper import (
     SPANS_M,
     sweep,
     uses,
+    worker_pool,
 )
 
 AASHTO_IM = 1.33
@@ -261,9 +260,7 @@ def write_figures(rows: list[dict], histories: dict, directory: Path,
              + [(fig_surface, (p,)) for p in PROFILES]
              + [(fig_congestion, (s,)) for s in SPANS_M] + [(fig_aashto, ())])
     if workers > 1:
-        context = multiprocessing.get_context("forkserver")
-        with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=context,
-                                 initializer=_keep_rows, initargs=(rows,)) as pool:
+        with worker_pool(min(workers, len(tasks)), _keep_rows, (rows,)) as pool:
             drawn = list(pool.map(_render, tasks))
     else:
         _keep_rows(rows)

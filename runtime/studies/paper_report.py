@@ -200,10 +200,9 @@ def _dt_sentence() -> str:
     measured = paper.MEASURED_CONVERGENCE_PCT
     return (f"each vehicle's crossing in {paper.STEPS_PER_CROSSING} steps while it is on the "
             "bridge (at most 1/20 of the highest vehicle period), larger steps while none is, "
-            f"and {paper.MODES} integrated sine modes with the others static"
-            + (f" (halving Δx and Δt moved the DAF by at most {measured['halved']:g} %, all "
-               f"modes by {measured['all_modes']:g} %, on "
-               f"{measured['cases']} sample cases)" if measured else ""))
+            f"and {paper.MODES} integrated sine modes with the others static (halving Δx and "
+            f"Δt moved the DAF by at most {measured['halved']:g} %, all modes by "
+            f"{measured['all_modes']:g} %, on {measured['cases']} sample cases)")
 
 
 def _agreement_sentence(table: list[dict]) -> str:

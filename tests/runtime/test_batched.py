@@ -134,11 +134,11 @@ def test_all_modes_is_the_full_model():
 
 
 def test_truncated_modes_converge_to_the_full_model():
-    """The modes above J follow the forces statically; the DAF error falls to ~1e-4 by J = 4.
+    """The modes above J follow the forces statically; the DAF error is within 5e-4 by J = 4.
 
     The static part carries all modes exactly, so what is left is the dynamic response of modes
-    whose frequency is far above the loading's: measured 1e-4 on the paper's cases. Leaving out
-    the static correction instead would miss Σ_j>J 1/j² ≈ 1/J of the moment (percent).
+    whose frequency is far above the loading's. Leaving out the static correction instead would
+    miss Σ_j>J 1/j² ≈ 1/J of the moment (percent).
     """
     (full,) = simulate_batch([paper_case()])
     errors = {J: abs(simulate_batch([paper_case(J)])[0].daf / full.daf - 1) for J in (4, 8)}

@@ -24,9 +24,9 @@ FIGURES = {f"fig{n:02d}.png" for n in range(6, 18)} | {"daf_vs_speed_aashto.png"
 OUTPUTS = {"runs.parquet", "histories.parquet", "table4.csv", "table4.md", "report.md"}
 # batched and reference solvers agree to ~1e-10 on these cases (tests/runtime/test_batched.py)
 SAME_CASE_RTOL = 1e-8
-# the study's batched runs integrate MODES sine modes and let the rest follow statically: on the
-# paper's cases that moved daf_single by at most 2.4e-4 against all modes (bench/
-# study_convergence.py); 5e-4 leaves a margin of two and still catches a modelling error
+# the study's batched runs integrate MODES sine modes and let the rest follow statically: over
+# the 44 sample cases of bench/study_convergence.py that moved daf_single by at most
+# paper.MEASURED_CONVERGENCE_PCT["all_modes"] % against all modes (4.7e-4 with 5 modes)
 MODE_TRUNCATION_RTOL = 5e-4
 
 

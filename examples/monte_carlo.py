@@ -13,7 +13,8 @@ from pathlib import Path
 
 import vbigen
 
-out = Path(sys.argv[1] if len(sys.argv) > 1 else "mc-iso-b")
-done = vbigen.sweep(Path(__file__).parent / "monte-carlo-iso-b.toml", out)
-print((out / "statistics.csv").read_text())
-print(f"{len(done.rows)} runs in {done.timing.wall_s:.0f} s; figures in {out / 'figures'}")
+if __name__ == "__main__":  # the worker processes import this script again
+    out = Path(sys.argv[1] if len(sys.argv) > 1 else "mc-iso-b")
+    done = vbigen.sweep(Path(__file__).parent / "monte-carlo-iso-b.toml", out)
+    print((out / "statistics.csv").read_text())
+    print(f"{len(done.rows)} runs in {done.timing.wall_s:.0f} s; figures in {out / 'figures'}")

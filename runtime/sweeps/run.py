@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,7 +35,13 @@ def sweep(definition: str | Path | dict, out: str | Path, *, workers: int | None
     Every run's case is checked before any runs; ``resume`` keeps the finished runs of an
     earlier call with the same sweep; ``force`` writes into a folder that holds other files
     (never removing them).
+
+    Worker processes import the calling script again, so a script calls this under
+    ``if __name__ == "__main__":``; called while a worker imports it, it says so.
     """
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        raise RuntimeError('vbigen.sweep() was called while a worker process imported the '
+                           'script that starts it: call it under `if __name__ == "__main__":`')
     parsed = parse_sweep(definition, Path("."), "<dict>") if isinstance(definition, dict) \
         else load_sweep(definition)
     plan = parsed.plan()

@@ -77,16 +77,19 @@ class _Stack:
     kt: np.ndarray          # (B, A)
     ct: np.ndarray          # (B, A)
     vehicles: list          # per slot: (M, C_s, K_s, W), each with the batch axis first
-    uplift: np.ndarray      # (B, 1) bool
+    mass: np.ndarray        # (B, A) kg: the moving mass an axle carries (eqs 4–5), else 0
+    uplift: np.ndarray      # (B, A) bool: a tyre that may lift off (never a moving mass)
     # of the whole batch, kept by ``rows``: they set the layout of the step's inputs
     single: np.ndarray      # (A,) axles of the first vehicle
-    damped: bool            # some tyre has a damper: the kinematics and constants carry rates
+    rates: bool             # a tyre has a damper or a mass is convective: the kinematics and
+    #                         constants carry rates
+    masses: batched_step.Masses | None   # the moving masses of the structure
 
     def rows(self, keep: np.ndarray) -> _Stack:
         """The constants of scenarios ``keep`` only (the batch's layout unchanged)."""
         return replace(self, vehicles=_take(self.vehicles, keep), **{
             f.name: getattr(self, f.name)[keep] for f in fields(self)
-            if f.name not in ("single", "damped", "vehicles")})
+            if f.name not in ("single", "rates", "masses", "vehicles")})
 
     def fronts_m(self, t: np.ndarray, rows=slice(None), axles=slice(None)) -> np.ndarray:
         """The front axle's x (m) of each axle's vehicle at times t (s), broadcast against
@@ -175,7 +178,7 @@ def _stack(systems: list[CoupledSystem], grids: list[np.ndarray], modes: int) ->
         return rows(lambda s: [getattr(s.event.crossings[v], attribute)
                                for v in s.event.axle_vehicle])
 
-    vehicles, loads, kt, ct = [], [], [], []
+    vehicles, loads, kt, ct, mass, inertia = [], [], [], [], [], []
     for slot in range(len(systems[0].event.crossings)):
         models = [s.event.crossings[slot].vehicle for s in systems]
         module = models[0].module
@@ -186,6 +189,12 @@ def _stack(systems: list[CoupledSystem], grids: list[np.ndarray], modes: int) ->
         loads.append(module.static_axle_loads(params))
         kt.append(module.tyre_stiffness(params))
         ct.append(module.tyre_damping(params))
+        mass.append(module.rigid_mass(params))
+        inertia += list(module.AXLE_INERTIA)
+    inertial = np.array([kind != "none" for kind in inertia])
+    convective = np.array([kind == "convective" for kind in inertia])
+    masses = None if not inertial.any() else batched_step.Masses(
+        inertial, convective, (d2 / beam0.dx_m ** 2)[:modes])
     return _Stack(
         mu=rows(lambda s: [s.beam.mass_per_length_kg_m]),
         k=modal(lambda s: s.beam.modal_stiffness_n_per_m2),
@@ -196,8 +205,10 @@ def _stack(systems: list[CoupledSystem], grids: list[np.ndarray], modes: int) ->
         accel=per_axle("acceleration_m_s2"), offset=rows(lambda s: s.event.axle_offsets_m),
         P0=np.concatenate(loads, axis=1), kt=np.concatenate(kt, axis=1),
         ct=np.concatenate(ct, axis=1), vehicles=vehicles,
-        uplift=np.array([[s.uplift] for s in systems]),
-        single=systems[0].event.axle_vehicle == 0, damped=any(c.any() for c in ct),
+        mass=np.concatenate(mass, axis=1),
+        uplift=np.array([[s.uplift] for s in systems]) & ~inertial,
+        single=systems[0].event.axle_vehicle == 0,
+        rates=any(c.any() for c in ct) or bool(convective.any()), masses=masses,
     )
 
 
@@ -386,7 +397,7 @@ def _prepared(stepper, prepared, rows, scheme, h, dt, st: _Stack):
     h = θΔt, Δt (the others kept)."""
     new = stepper.prepare(scheme, h[rows], dt[rows], st.mu[rows], st.c[rows], st.k[rows],
                           st.kt[rows], st.ct[rows], _take(st.vehicles, rows), st.P0[rows],
-                          st.damped)
+                          st.rates)
     if prepared is None:
         return new
     _put(prepared, rows, new)
@@ -409,21 +420,22 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     st = _stack(systems, [c.time_axis_s() for c in cases], modes)
     deck = _Deck(beam, modes)
     stepper = BatchStep(tuple((c.vehicle.mass_matrix.shape[0], len(c.vehicle.axles))
-                                for c in cases[0].event.crossings))
+                              for c in cases[0].event.crossings), st.masses)
     B = st.P0.shape[0]
     # the scenarios still running (rows of the full batch), their constants and roads
     alive, cur, roads = np.arange(B), st, _Roads(systems)
 
     def kinematics(t):
         """(ψ, ψ', v, r, r') of every running axle at times t (K, B, 1), and x; ψ', v and r'
-        None without tyre dampers (the rate of compression is then not needed)."""
+        None without rates (``_Stack.rates``)."""
         x = cur.positions_m(t)
-        psi, dpsi = deck.at_points(x, slopes=st.damped)
-        r, r_slope = roads(x, slope=st.damped)
-        return (psi, dpsi, cur.speed0 + cur.accel * t if st.damped else None, r, r_slope), x
+        psi, dpsi = deck.at_points(x, slopes=st.rates)
+        r, r_slope = roads(x, slope=st.rates)
+        return (psi, dpsi, cur.speed0 + cur.accel * t if st.rates else None, r, r_slope), x
 
     def forces_now(state, k):
-        return stepper.tyre_forces(cur.P0, cur.kt, cur.ct, cur.uplift, cur.vehicles, k, state)
+        return stepper.axle_forces(cur.P0, cur.kt, cur.ct, cur.uplift, cur.vehicles, k, state,
+                                   cur.mass, cur.accel)
 
     def at(chunk, j):
         return tuple(None if part is None else part[j] for part in chunk)
@@ -431,7 +443,7 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
     k0 = at(kinematics(st.times[None, :, :1])[0], 0)
     state, forces = stepper.initial_state(beam.dx_m, st.mu, st.P0, st.kt, st.ct, st.uplift,
-                                          st.vehicles, k0)
+                                          st.vehicles, k0, st.mass, st.accel)
     steps = int(st.steps.max())
     record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan)
     record(0, state[0][:, 0], forces, k0, np.zeros(B, int))
@@ -458,7 +470,8 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
                                      scheme.theta * dt, dt, cur)
             k = at(ahead, j)
             state, forces, iterations = stepper.step(prepared, state, k, cur.P0, cur.kt,
-                                                     cur.ct, beam.dx_m, cur.uplift, forces > 0)
+                                                     cur.ct, beam.dx_m, cur.uplift, forces > 0,
+                                                     cur.mass, cur.accel)
             if iterations.max() > batched_step.MAX_ACTIVE_SET_ITERATIONS:
                 b = int(np.argmax(iterations))
                 axle = int(np.argmax(forces[b] <= 0))

@@ -13,14 +13,20 @@ per scenario,
 
 by a fixed point preconditioned with the vehicles' exact part (the deck's part is small: a
 light tyre on a heavy deck), or by an exact primal active set (semi-smooth Newton) where a
-tyre lifts off or the fixed point does not contract enough. The batch is the leading axis of
-every array; forces in N (pressing on the deck), displacements in m (upward), SI units.
+tyre lifts off or the fixed point does not contract enough. A moving mass (eqs 4–5) adds
+m a to its axle's force, a = ψ·q̈_θ (+ 2vψ'·q̇_θ + v²ψ·(κ ⊙ q_θ) + v̇ψ'·q_θ where convective,
+κ_j the curvature of mode j): linear in F through the same modal response, so it joins the
+same system as one more row of the deck's part, and it never lifts off. The batch is the
+leading axis of every array; forces in N (pressing on the deck), displacements in m (upward),
+SI units.
 
 A scenario's arithmetic does not depend on the others of its batch: its own fixed-point
 rounds, and no product whose rows change with what the others need.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,22 +50,48 @@ def _modal_load(psi, forces):
     return np.matmul(forces[:, None, :], psi)[:, 0]
 
 
-class BatchStep:
-    """The step of one structure: vehicle slots of (DOFs, axles), in the event's order."""
+@dataclass(frozen=True)
+class Masses:
+    """The moving masses of a structure (eqs 4–5), whose axles follow the deck."""
 
-    def __init__(self, slots: tuple[tuple[int, int], ...]):
+    inertial: np.ndarray     # (A,) bool: the axle carries a moving mass
+    convective: np.ndarray   # (A,) bool: with the convective terms of eq 5
+    curvature: np.ndarray    # (J,) κ_j in 1/m²: the moment stencil's D2 S_j/Δx² = κ_j S_j
+
+    def acceleration(self, psi, dpsi, v, accel, q, q_rate, q_acc):
+        """a (B, A) in m/s², upward, of each axle's mass from the modes' [q, q̇, q̈] (B, J)
+        (zero on the axles without a mass: their masses m are zero)."""
+        a = _apply(psi, q_acc)
+        if self.convective.any():
+            travel = (2 * v * _apply(dpsi, q_rate) + v * v * _apply(psi, self.curvature * q)
+                      + accel * _apply(dpsi, q))
+            a = a + np.where(self.convective, travel, 0.0)
+        return a
+
+
+class BatchStep:
+    """The step of one structure: vehicle slots of (DOFs, axles), in the event's order, and
+    its moving masses, if any."""
+
+    def __init__(self, slots: tuple[tuple[int, int], ...], masses: Masses | None = None):
+        self.masses = masses
         self.slots = tuple(slots)
         ends = np.cumsum([0] + [axles for _, axles in self.slots])
         #: the axles of each slot in the stacked forces
         self.axles = [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True)]
         self.n_axles = int(ends[-1])
 
+    def predicted(self, rates: bool) -> int:
+        """Rows of the modes' prediction the step reads: q_θ, with ``rates`` q̇_θ, and with
+        moving masses all three, q_θ, q̇_θ, q̈_θ."""
+        return 3 if self.masses is not None else 1 + rates
+
     def prepare(self, scheme, h, dt, mu, c, k, kt, ct, vehicles, P0, rates):
         """Constants of a step length: the transitions of the modes (f = −p) and of each
-        vehicle slot (f = Wᵀ(F − P0)), each stacked under its prediction (the modes' q_θ, the
-        wheels' W u_θ under f = 0, and their rates apart when ``rates``: some tyre of the batch
-        has a damper), and the contact system's exact vehicle part V = I + a H,
-        a = kt βh² + ct γh, H = W A⁻¹ Wᵀ (with its inverse).
+        vehicle slot (f = Wᵀ(F − P0)), each stacked under its prediction (the modes' rows of
+        ``predicted``, the wheels' W u_θ under f = 0, and their rates apart when ``rates``: some
+        tyre of the batch has a damper or a mass is convective), and the contact system's exact
+        vehicle part V = I + a H, a = kt βh² + ct γh, H = W A⁻¹ Wᵀ (with its inverse).
 
         h, dt and mu are (B, 1), c and k (B, J), kt, ct and P0 (B, A); ``vehicles`` holds
         (M, C_s, K_s, W) of each slot.
@@ -73,7 +105,7 @@ class BatchStep:
         def per_mode(m):  # (B·J, rows, columns) → (B, rows, columns, J)
             return m.reshape(B, J, m.shape[1], m.shape[2]).transpose(0, 2, 3, 1)
 
-        beam = np.concatenate([predict[:, :1 + rates], Phi], axis=1)
+        beam = np.concatenate([predict[:, :self.predicted(rates)], Phi], axis=1)
         flexibility = np.zeros((B, self.n_axles, self.n_axles))
         slots = []
         for (dofs, _), axles, (M, Cs, Ks, W) in zip(self.slots, self.axles, vehicles,
@@ -84,12 +116,13 @@ class BatchStep:
             flexibility[:, axles, axles] = W @ inverse @ Wt
             # the wheels' rates apart, so that the other rows' products do not depend on them
             slots.append((np.concatenate([W @ predict_s[:, :dofs], Phi_s], axis=1),
-                          W @ predict_s[:, dofs:] if rates else None, Gamma_s @ Wt))
+                          W @ predict_s[:, dofs:2 * dofs] if rates else None, Gamma_s @ Wt))
         bh2, gh = scheme.beta * h * h, scheme.gamma * h
         a = kt * bh2 + ct * gh
         inverse = np.linalg.inv(np.eye(self.n_axles) + a[..., None] * flexibility)
         return {"beam": (np.ascontiguousarray(per_mode(beam)), -per_mode(Gamma)[:, :, 0]),
                 "slots": slots, "effective": mu + gh * c + bh2 * k, "a": a, "b": ct * bh2,
+                "bh2": bh2, "gh": gh,
                 "flexibility": flexibility,
                 "inverse": inverse, "inverse_norm": np.abs(inverse).sum(axis=2).max(axis=1),
                 "rhs": P0 + a * np.einsum("bak,bk->ba", flexibility, P0)}
@@ -101,10 +134,12 @@ class BatchStep:
                                for (dofs, _), (*_, W), state in zip(self.slots, vehicles, slots,
                                                                     strict=True)], axis=1)
 
-    def tyre_forces(self, P0, kt, ct, uplift, vehicles, kinematics, state):
-        """F = P0 + kt Δ + ct Δ̇ (eq 15) at the state's time, with F ≥ 0 where ``uplift``
-        (tyres may lift off). ψ' is None when no tyre has a damper (the rate Δ̇ is not needed).
-        """
+    def axle_forces(self, P0, kt, ct, uplift, vehicles, kinematics, state, mass=None,
+                    accel=None):
+        """F = P0 + kt Δ + ct Δ̇ + m a (eqs 15, 4–5) at the state's time, with F ≥ 0 where
+        ``uplift`` (B, A) (tyres that may lift off). ψ' is None when no tyre has a damper and
+        no mass is convective (the rates are not needed); ``mass`` (B, A) and ``accel`` (B, A,
+        d²x/dt² of the axles) are given when the structure has moving masses."""
         psi, dpsi, v, r, r_slope = kinematics
         beam, slots = state
         force = P0 + kt * (r + _apply(psi, beam[:, 0]) - self.wheel_motion(vehicles, slots, 0))
@@ -112,16 +147,24 @@ class BatchStep:
             force = force + ct * (v * (r_slope + _apply(dpsi, beam[:, 0]))
                                   + _apply(psi, beam[:, 1]) - self.wheel_motion(vehicles,
                                                                                 slots, 1))
+        if self.masses is not None:
+            force = force + mass * self.masses.acceleration(psi, dpsi, v, accel, beam[:, 0],
+                                                            beam[:, 1], beam[:, 2])
         return np.where(uplift, np.maximum(force, 0.0), force)
 
-    def initial_state(self, dx, mu, P0, kt, ct, uplift, vehicles, kinematics):
+    def initial_state(self, dx, mu, P0, kt, ct, uplift, vehicles, kinematics, mass=None,
+                      accel=None):
         """t = 0: the beam at rest, the vehicles in static equilibrium (zero DOFs),
-        accelerations from the equations of motion under the initial tyre forces. Returns the
-        state and F."""
+        accelerations from the equations of motion under the initial axle forces (the
+        moving masses share the deck's). Returns the state and F."""
         B, J = kinematics[0].shape[0], kinematics[0].shape[2]
         slots = [np.zeros((B, 3 * dofs)) for dofs, _ in self.slots]
         state = (np.zeros((B, 3, J)), slots)
-        forces = self.tyre_forces(P0, kt, ct, uplift, vehicles, kinematics, state)
+        forces = self.axle_forces(P0, kt, ct, uplift, vehicles, kinematics, state, mass, accel)
+        if self.masses is not None:  # F = F(q̈ = 0) + m ψ·q̈, μ q̈ = −ψᵀF/Δx: solved for F
+            psi = kinematics[0]
+            coupling = mass[:, :, None] * (psi @ np.swapaxes(psi, 1, 2)) / (dx * mu[:, :, None])
+            forces = np.linalg.solve(np.eye(self.n_axles) + coupling, forces[..., None])[..., 0]
         state[0][:, 2] = -_modal_load(kinematics[0], forces) / (dx * mu)
         excess = forces - P0
         for (dofs, _), axles, (M, *_, W), slot in zip(self.slots, self.axles, vehicles, slots,
@@ -130,14 +173,16 @@ class BatchStep:
                 M, _apply(np.swapaxes(W, 1, 2), excess[:, axles])[..., None])[..., 0]
         return state, forces
 
-    def step(self, prepared, state, kinematics, P0, kt, ct, dx, uplift, active):
-        """Advance the batch from t_n to t_{n+1}: the tyre forces at t_{n+θ}, then
+    def step(self, prepared, state, kinematics, P0, kt, ct, dx, uplift, active, mass=None,
+             accel=None):
+        """Advance the batch from t_n to t_{n+1}: the axle forces at t_{n+θ}, then
         s' = Φ s + Γ f.
 
         ``state`` is (beam, slots): the modes' [q, q̇, q̈] (B, 3, J) and each slot's
         [u, u̇, ü] (B, 3d); ``kinematics`` is (ψ, ψ', v, r, r') of the axles at t_{n+θ}, ψ' and
-        v None when no tyre has a damper; ``active`` the contact set to start from where the
-        exact solve is needed. Returns the new state, the forces at t_{n+θ} and the iterations.
+        v None when no rate is needed (``axle_forces``); ``active`` the contact set to start
+        from where the exact solve is needed; ``mass`` and ``accel`` as in ``axle_forces``.
+        Returns the new state, the forces at t_{n+θ} and the iterations.
         """
         beam, slots = state
         psi, dpsi, v, r, r_slope = kinematics
@@ -145,7 +190,7 @@ class BatchStep:
         # the beam and the vehicles at t_{n+θ} under F = P0 (Δ0, and Δ̇0), and their free
         # steps
         free = np.einsum("bklj,blj->bkj", operator, beam)
-        rates = 1 if dpsi is None else 2
+        rows = self.predicted(dpsi is not None)
         moved = [_apply(main, slot) for (main, _, _), slot in zip(prepared["slots"], slots,
                                                                    strict=True)]
         w0 = np.concatenate([m[:, :axles] for m, (_, axles) in zip(moved, self.slots,
@@ -156,9 +201,15 @@ class BatchStep:
                                   zip(prepared["slots"], slots, strict=True)], axis=1)
             rhs = rhs + ct * (v * (r_slope + _apply(dpsi, free[:, 0])) + _apply(psi, free[:, 1])
                               - wd0)
-        forces, iterations = contact_forces(prepared, rhs, psi, dpsi, v, dx, uplift, active)
+        masses = None
+        if self.masses is not None:  # m a of the free modes; the forces' share is the deck's
+            rhs = rhs + mass * self.masses.acceleration(psi, dpsi, v, accel, free[:, 0],
+                                                        free[:, 1], free[:, 2])
+            masses = (self.masses, mass, accel)
+        forces, iterations = contact_forces(prepared, rhs, psi, dpsi, v, dx, uplift, active,
+                                            masses)
         # then to t_{n+1} (eqs 22–24)
-        beam = free[:, rates:] + Gamma * (_modal_load(psi, forces) / dx)[:, None, :]
+        beam = free[:, rows:] + Gamma * (_modal_load(psi, forces) / dx)[:, None, :]
         excess = forces - P0
         slots = [m[:, n:] + _apply(transfer, excess[:, axles])
                  for m, (_, n), axles, (_, _, transfer) in zip(moved, self.slots, self.axles,
@@ -169,10 +220,10 @@ class BatchStep:
 def active_set(response, rhs, uplift, active):
     """Solve F = rhs − Z F on the axles in contact (Z: ``response``), F = 0 on the others.
 
-    Without uplift every axle is in contact and one solve suffices; with it the contact set is
-    updated from the trial forces until it stops changing (primal active set), the semi-smooth
-    Newton iteration for F = max(0, rhs − Z F). Returns the forces and the iterations of each
-    scenario.
+    Without uplift every axle is in contact and one solve suffices; with it (``uplift``
+    (B, A): the tyres that may lift off) the contact set is updated from the trial forces until
+    it stops changing (primal active set), the semi-smooth Newton iteration for
+    F = max(0, rhs − Z F). Returns the forces and the iterations of each scenario.
     """
     B, A = rhs.shape
     eye = np.eye(A)
@@ -190,11 +241,11 @@ def active_set(response, rhs, uplift, active):
             trial = np.linalg.solve(matrix, np.where(a, f, 0.0)[..., None])[..., 0]
         forces[b] = trial
         iterations[b] += 1
-        lift = uplift[b][:, 0]
+        lift = uplift[b]
         if not lift.any():
             return forces, iterations
         linear = f - np.einsum("bak,bk->ba", Z, trial)
-        new = np.where(lift[:, None], np.where(a, trial > 0, linear > 0), True)
+        new = np.where(lift, np.where(a, trial > 0, linear > 0), True)
         settled = (new == a).all(axis=1) | (iterations[b] > MAX_ACTIVE_SET_ITERATIONS)
         active[b] = new
         rows = rows[~settled]
@@ -203,9 +254,11 @@ def active_set(response, rhs, uplift, active):
         b = rows
 
 
-def contact_forces(prepared, rhs, psi, dpsi, v, dx, uplift, active):
-    """The tyre forces at t_{n+θ}: F = rhs − (V − I + D) F, and F ≥ 0 where ``uplift``, with
-    the vehicles' part V = I + a H and the deck's D F = a G F + b v G' F.
+def contact_forces(prepared, rhs, psi, dpsi, v, dx, uplift, active, masses=None):
+    """The axle forces at t_{n+θ}: F = rhs − (V − I + D) F, and F ≥ 0 where ``uplift``, with
+    the vehicles' part V = I + a H and the deck's D F = Σ_j o_aj (ψᵀF)_j/(Δx e_j), o = c0 ψ +
+    c1 ψ' + c2 κ ψ: c0 = a (+ m), c1 = b v (+ m(2γh v + βh² v̇)), c2 = m βh² v², the masses'
+    terms on the axles they ride (``masses``: (Masses, m, v̇)), the convective ones on theirs.
 
     First every tyre in contact, by the fixed point F ← V⁻¹ (rhs − D F) from F = V⁻¹ rhs: its
     error after n rounds is at most ρⁿ⁺¹ of F, ρ = ‖V⁻¹‖∞ ‖D‖∞ bounded from the modes under the
@@ -215,18 +268,30 @@ def contact_forces(prepared, rhs, psi, dpsi, v, dx, uplift, active):
     contact-set iterations of each scenario.
     """
     inverse, a, scaled = prepared["inverse"], prepared["a"], dx * prepared["effective"]
-    b = None if dpsi is None else prepared["b"] * v
+    c0, c1, c2, curvature = a, None if dpsi is None else prepared["b"] * v, None, None
+    if masses is not None:
+        info, mass, accel = masses
+        c0 = a + mass
+        if info.convective.any():
+            bh2, gh = prepared["bh2"], prepared["gh"]
+            moving = np.where(info.convective, mass, 0.0)
+            c1 = (0.0 if c1 is None else c1) + moving * (2 * gh * v + bh2 * accel)
+            c2, curvature = moving * bh2 * v * v, info.curvature
 
-    def deck(forces):  # a G F + b v G' F, through the modal loads
+    def deck(forces):  # D F through the modal loads
         m = _modal_load(psi, forces) / scaled
-        out = a * _apply(psi, m)
-        return out if b is None else out + b * _apply(dpsi, m)
+        out = c0 * _apply(psi, m)
+        if c1 is not None:
+            out = out + c1 * _apply(dpsi, m)
+        return out if c2 is None else out + c2 * _apply(psi, curvature * m)
 
     size = np.abs(psi)
     column = np.einsum("ban->bn", size) / scaled     # Σ_k |ψ_kj| / (Δx e_j)
-    bound = a * _apply(size, column)
-    if b is not None:
-        bound = bound + np.abs(b) * _apply(np.abs(dpsi), column)
+    bound = np.abs(c0) * _apply(size, column)
+    if c1 is not None:
+        bound = bound + np.abs(c1) * _apply(np.abs(dpsi), column)
+    if c2 is not None:
+        bound = bound + np.abs(c2) * _apply(size, np.abs(curvature) * column)
     contraction = prepared["inverse_norm"] * bound.max(axis=1)
     iterative = contraction <= FIXED_POINT_MAX_CONTRACTION
     forces = _apply(inverse, rhs)
@@ -238,13 +303,20 @@ def contact_forces(prepared, rhs, psi, dpsi, v, dx, uplift, active):
         going = rounds > round_
         forces = np.where(going[:, None], _apply(inverse, rhs - deck(forces)), forces)
     iterations = np.ones(len(rhs), int)
-    exact = ~iterative | (uplift[:, 0] & (forces <= 0).any(axis=1))
+    exact = ~iterative | (uplift & (forces <= 0)).any(axis=1)
     if exact.any():
         rows = np.flatnonzero(exact)
         spread = np.swapaxes(psi[rows] / scaled[rows, None, :], 1, 2)
-        response = a[rows, :, None] * (psi[rows] @ spread + prepared["flexibility"][rows])
-        if b is not None:
-            response = response + b[rows, :, None] * (dpsi[rows] @ spread)
+        deck_part = psi[rows] @ spread
+        if masses is None:
+            response = a[rows, :, None] * (deck_part + prepared["flexibility"][rows])
+        else:
+            response = (c0[rows, :, None] * deck_part
+                        + a[rows, :, None] * prepared["flexibility"][rows])
+        if c1 is not None:
+            response = response + c1[rows, :, None] * (dpsi[rows] @ spread)
+        if c2 is not None:
+            response = response + c2[rows, :, None] * ((psi[rows] * curvature) @ spread)
         forces[rows], iterations[rows] = active_set(response, rhs[rows], uplift[rows],
                                                     active[rows])
     return forces, iterations

@@ -96,6 +96,17 @@ class Case:
             time_grid(self.beam, event, self.scheme, self.uplift, self.solver, self.method,
                       self.modes), strict=True)))
 
+    def with_moving_forces(self) -> Case:
+        """The same case with every moving mass a moving force of the same weight (eq 3)."""
+        crossings = tuple(dataclasses.replace(c, vehicle=c.vehicle.without_inertia())
+                          for c in self.event.crossings)
+        return self.with_event(dataclasses.replace(self.event, crossings=crossings))
+
+    @property
+    def has_moving_masses(self) -> bool:
+        """Whether a vehicle carries a moving mass (eqs 4–5)."""
+        return any(np.any(c.vehicle.rigid_mass > 0) for c in self.event.crossings)
+
     @property
     def steps(self) -> int:
         """Time steps of the run (counted, not allocated)."""

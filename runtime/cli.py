@@ -88,6 +88,7 @@ def _simulate(args) -> int:
     with tqdm(total=case.steps, unit="step", desc="simulate", delay=1.0,
               disable=not sys.stderr.isatty(), leave=False) as bar:
         result = simulate(case, progress=bar.update)
+    forces = simulate(case.with_moving_forces()) if case.has_moving_masses else None
     for warning in result.warnings:
         print(f"vbigen: warning: {warning}", file=sys.stderr)
     summary = result.summary()
@@ -96,6 +97,9 @@ def _simulate(args) -> int:
                               for key, value in result.midspan.items()}
         summary["units"] = {**summary["units"], "midspan": {
             "t": "s", "deflection": "m", "moment": "N*m", "static_moment": "N*m"}}
+    if forces is not None:  # what the inertia of the moving masses adds
+        summary["daf_moving_force"] = forces.daf
+        summary["units"] = {**summary["units"], "daf_moving_force": "1"}
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
@@ -105,6 +109,9 @@ def _simulate(args) -> int:
           f"{result.dt_s * 1e3:.4g} ms ({result.dt_rule}), at most {result.iterations_max} "
           "iterations a step")
     print(f"DAF {result.daf:.4f} (one-vehicle normalisation {result.daf_single:.4f})")
+    if forces is not None:
+        print(f"moving-force DAF of the same loads {forces.daf:.4f}: the masses' inertia adds "
+              f"{result.daf - forces.daf:+.4f}")
     print(f"max sagging moment {result.max_moment_n_m / 1e3:.1f} kN·m at x/L = {result.cop:.3f}, "
           f"t = {result.t_max_s:.3f} s; static max {result.max_static_moment_n_m / 1e3:.1f} kN·m")
     if result.max_stress_pa is not None:

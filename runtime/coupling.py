@@ -5,13 +5,23 @@ Beam (eq 12, nodal FD form) and vehicles (eqs 13–14) are written at t_{n+θ}:
     μ ÿ + C_b ẏ + K_b y = −Σ_i F_i φ(x_i)/Δx
     M ü + C_s u̇ + K_s u = Wᵀ (F − P0)
 
-with the tyre force of each axle (eqs 15, 34; DESIGN §5), upward-positive displacements,
+with the force of each axle on the deck (eqs 15, 34; DESIGN §5), upward-positive displacements,
 
+    F_i = P0_i + kt_i Δ_i + ct_i Δ̇_i + m_i a_i
     Δ_i = r(x_i) + y_b(x_i) − (W u)_i,   Δ̇_i = v_i r'(x_i) + ẏ_b(x_i) + v_i y_b'(x_i) − (W u̇)_i
-    F_i = max(0, P0_i + kt_i Δ_i + ct_i Δ̇_i)      (no uplift; without the max when allowed)
 
+v_i = dx_i/dt. A tyre (kt, ct) may lift off: F_i = max(0, ·) when ``uplift`` (the no-uplift
+rule); without it F is linear. A rigid-contact axle follows the deck: without inertia it is a
+moving force, F_i = P0_i (eq 3); with its mass m_i it adds the deck's acceleration at the load,
+
+    a_i = ÿ_b(x_i)                                                  (eq 4, ``vertical``)
+    a_i = ÿ_b + 2 v ẏ_b' + v² y_b'' + v̇ y_b'   at x_i                  (eq 5, ``convective``)
+
+(the last term is the acceleration of the mass's own travel, zero at constant speed), and
+never leaves the deck (its contact is bilateral; an F_i ≤ 0 is reported as a contact loss).
 The deflection under a wheel uses the same interpolation weights φ as the load, so the coupling
-is symmetric. Rigid-contact axles without inertia (kt = ct = 0) are moving forces, F_i = P0_i.
+is symmetric; y_b' is the element's slope and y_b'' the moment stencil's curvature D2 y/Δx²,
+interpolated like y.
 """
 
 from __future__ import annotations
@@ -24,7 +34,6 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg
 
-from ..modelgen.errors import InputError
 from .bridge import Beam
 from .events import Event
 from .integrators import Scheme
@@ -60,6 +69,7 @@ class AxleKinematics(NamedTuple):
     road_m: np.ndarray         # r(x)
     road_slope: np.ndarray     # r'(x)
     slope_weights: tuple       # (i, w_i', w_{i+1}') in 1/m: deck slope y_b'(x)
+    a_m_s2: np.ndarray         # accelerations d²x/dt² of the axles' travel
 
 
 @dataclass(frozen=True)
@@ -72,13 +82,6 @@ class CoupledSystem:
     dt_s: float
     uplift: bool = True  # tyres may lift off: F ≥ 0 (the no-uplift rule); False: F linear
 
-    def __post_init__(self):
-        for i, c in enumerate(self.event.crossings, start=1):
-            if np.any(c.vehicle.rigid_mass > 0):
-                raise InputError(f"vehicles[{i}].model", c.vehicle.name,
-                                 "a vehicle without rigid-contact inertia: moving masses (eqs "
-                                 "4–5) are not supported by the coupled solvers yet")
-
     # -- vehicles, stacked -------------------------------------------------------------------
 
     vehicle_mass = _stacked("mass_matrix")
@@ -88,6 +91,13 @@ class CoupledSystem:
     tyre_stiffness = _stacked("tyre_stiffness")
     tyre_damping = _stacked("tyre_damping")
     static_loads = _stacked("static_axle_loads_n")
+    rigid_mass = _stacked("rigid_mass")
+    convective = _stacked("convective")
+
+    @cached_property
+    def inertial(self) -> np.ndarray:
+        """True for the axles that carry a moving mass (eqs 4–5): their contact is bilateral."""
+        return self.rigid_mass > 0
 
     @property
     def n_dofs(self) -> int:
@@ -154,7 +164,8 @@ class CoupledSystem:
         road = self.event.road
         return AxleKinematics(x, self.event.axle_speeds_m_s(t_s), self.beam.point_weights(x),
                               road.elevation_m(x), road.slope(x),
-                              self.beam.point_slope_weights(x))
+                              self.beam.point_slope_weights(x),
+                              self.event.axle_accelerations_m_s2(t_s))
 
     @staticmethod
     def sample(y, weights) -> np.ndarray:
@@ -162,13 +173,52 @@ class CoupledSystem:
         i, wl, wr = weights
         return wl * y[i] + wr * y[i + 1]
 
-    def contact_forces(self, y, ydot, u, udot, k: AxleKinematics) -> np.ndarray:
-        """Tyre forces F_i (N, pressing on the deck) from the two sides' states (eq 15)."""
+    def contact_forces(self, y, ydot, u, udot, k: AxleKinematics, yddot=None) -> np.ndarray:
+        """Axle forces F_i (N, pressing on the deck) from the two sides' states (eq 15, and
+        eqs 4–5 with the deck's accelerations ``yddot`` where moving masses ride)."""
         compression = k.road_m + self.sample(y, k.weights) - self.wheel_map @ u
         rate = (k.v_m_s * (k.road_slope + self.sample(y, k.slope_weights))
                 + self.sample(ydot, k.weights) - self.wheel_map @ udot)
         force = self.static_loads + self.tyre_stiffness * compression + self.tyre_damping * rate
-        return np.maximum(force, 0.0) if self.uplift else force
+        if self.inertial.any():
+            force = force + self.rigid_mass * self.load_acceleration(y, ydot, yddot, k)
+        return np.where(self.inertial | (not self.uplift), force, np.maximum(force, 0.0))
+
+    # -- moving masses (eqs 4–5) -------------------------------------------------------------
+
+    @cached_property
+    def curvature_matrix(self) -> np.ndarray:
+        """y'' = D2 y/Δx² at the interior nodes (1/m per m of deflection): the moment
+        stencil's, so that EI y'' is the reported moment."""
+        return self.beam.moment_matrix() / self.beam.flexural_rigidity_n_m2
+
+    def load_acceleration(self, y, ydot, yddot, k: AxleKinematics) -> np.ndarray:
+        """The vertical acceleration a_i (m/s², upward) each axle's mass follows (module
+        docstring): ÿ_b at the load, plus 2vẏ_b' + v²y_b'' + v̇y_b' where convective."""
+        accel = self.sample(yddot, k.weights)
+        travel = (2 * k.v_m_s * self.sample(ydot, k.slope_weights)
+                  + k.v_m_s ** 2 * self.sample(self.curvature_matrix @ y, k.weights)
+                  + k.a_m_s2 * self.sample(y, k.slope_weights))
+        return accel + np.where(self.convective, travel, 0.0)
+
+    def columns(self, weights) -> np.ndarray:
+        """Interpolation weights as dense columns, (N−1, A): Φ with Φ[:, i]·y = sample(y)."""
+        i, wl, wr = weights
+        out = np.zeros((self.beam.elements - 1, len(wl)))
+        axles = np.arange(len(wl))
+        np.add.at(out, (i, axles), wl)
+        np.add.at(out, (i + 1, axles), wr)
+        return out
+
+    def acceleration_weights(self, k: AxleKinematics) -> np.ndarray:
+        """G (N−1, A) with a = Gᵀÿ + a0 at t_{n+θ}, where y = ỹ + βh² ÿ and ẏ = ỹ' + γh ÿ
+        (eqs 20–21): ``load_acceleration`` is affine in the step's ÿ, a0 its value at ÿ = 0."""
+        s, h = self.scheme, self.h_s
+        phi, slope = self.columns(k.weights), self.columns(k.slope_weights)
+        travel = (2 * k.v_m_s * s.gamma * h * slope
+                  + s.beta * h * h * (k.v_m_s ** 2 * (self.curvature_matrix.T @ phi)
+                                      + k.a_m_s2 * slope))
+        return phi + np.where(self.convective, travel, 0.0)
 
     def beam_load(self, forces, weights) -> np.ndarray:
         """Nodal load intensities (N/m, upward positive) of the axle forces."""

@@ -110,3 +110,10 @@ class Event:
         speeds = np.stack([np.broadcast_to(c.speed_at_m_s(t), t.shape)
                            for c in self.crossings], axis=-1)
         return speeds[..., self.axle_vehicle]
+
+    def axle_accelerations_m_s2(self, t_s) -> np.ndarray:
+        """d²x/dt² of every axle at time(s) t: shape (..., n_axles)."""
+        t = np.asarray(t_s, float)
+        accelerations = np.stack([np.full(t.shape, c.acceleration_m_s2)
+                                  for c in self.crossings], axis=-1)
+        return accelerations[..., self.axle_vehicle]

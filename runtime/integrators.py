@@ -57,7 +57,7 @@ class Scheme:
 
         s = [x, ẋ, ẍ] at t_n goes to s' = Φ s + Γ f at t_{n+1}: ``predict`` over h, ẍ_θ =
         A⁻¹(f − C ẋ_p − K x_p) (eqs 19–21), then ``advance`` over Δt (eqs 22–24); Π s =
-        [x_θ, ẋ_θ] under f = 0, to which f adds βh² A⁻¹ f and γh A⁻¹ f.
+        [x_θ, ẋ_θ, ẍ_θ] under f = 0, to which f adds βh² A⁻¹ f, γh A⁻¹ f and A⁻¹ f.
         """
         B, d = M.shape[0], M.shape[1]
         inverse = np.linalg.inv(M + self.gamma * h * C + self.beta * h * h * K)
@@ -79,7 +79,7 @@ class Scheme:
         Gamma = np.concatenate([self.beta * dt * dt * inverse, self.gamma * dt * inverse,
                                 inverse], axis=1) / self.theta
         predict = np.concatenate([x_h + self.beta * h * h * free,
-                                  v_h + self.gamma * h * free], axis=1)
+                                  v_h + self.gamma * h * free, free], axis=1)
         return Phi, Gamma, predict, inverse
 
 

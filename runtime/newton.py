@@ -12,11 +12,13 @@ accelerations and one force per axle. The residual R(z; p) has three blocks,
 
     beam:     Δx [(μI + γhC_b + βh²K_b) ÿ + C_b ỹ' + K_b ỹ] + Φ F
     vehicles: (M + γhC_s + βh²K_s) ü + C_s ũ' + K_s ũ − Wᵀ(F − P0)
-    contact:  F − max(0, P0 + k_t Δ + c_t Δ̇),
+    contact:  F − max(0, P0 + k_t Δ + c_t Δ̇ + m a),
 
 with Φ the interpolation weights of the axles (column i: w on the two nodes around x_i), Φ' the
-slope weights, Δ = r + Φᵀy − Wu and Δ̇ = v(r' + Φ'ᵀy) + Φᵀẏ − Wu̇, exactly as
-``CoupledSystem.contact_forces`` evaluates them; without the max when ``system.uplift`` is False.
+slope weights, Δ = r + Φᵀy − Wu and Δ̇ = v(r' + Φ'ᵀy) + Φᵀẏ − Wu̇, and a moving mass's
+a = Φᵀÿ (eq 4), plus 2vΦ'ᵀẏ + v²Φᵀ(D_c y) + v̇Φ'ᵀy where convective (eq 5; D_c the curvature
+stencil), exactly as ``CoupledSystem.contact_forces`` evaluates them; without the max when
+``system.uplift`` is False, and never for a moving mass (bilateral).
 The beam rows are multiplied by Δx so that every row is a force (N) and one tolerance, a
 fraction of the largest static axle load, serves all of them.
 
@@ -105,14 +107,17 @@ def step_functions(system: CoupledSystem) -> StepFunctions:
     wheel = _sparse(system.wheel_map)
     p0 = casadi.DM(system.static_loads)
     kt, ct = casadi.DM(system.tyre_stiffness), casadi.DM(system.tyre_damping)
+    masses, convective = casadi.DM(system.rigid_mass), casadi.DM(system.convective.astype(float))
+    curvature = _sparse(system.curvature_matrix)
 
     z = casadi.SX.sym("z", nb + nd + na)
     beam_acc, vehicle_acc, forces = z[:nb], z[nb:nb + nd], z[nb + nd:]
     y_p, yv_p = casadi.SX.sym("y_p", nb), casadi.SX.sym("yv_p", nb)
     u_p, uv_p = casadi.SX.sym("u_p", nd), casadi.SX.sym("uv_p", nd)
-    road, road_slope, speed = (casadi.SX.sym(name, na) for name in ("r", "r_slope", "v"))
+    road, road_slope, speed, travel_acc = (casadi.SX.sym(name, na)
+                                           for name in ("r", "r_slope", "v", "a_x"))
     phi, phi_slope = casadi.SX.sym("phi", nb, na), casadi.SX.sym("phi_slope", nb, na)
-    p = casadi.vertcat(y_p, yv_p, u_p, uv_p, road, road_slope, speed,
+    p = casadi.vertcat(y_p, yv_p, u_p, uv_p, road, road_slope, speed, travel_acc,
                        casadi.vec(phi), casadi.vec(phi_slope))
 
     y, yv = y_p + bh2 * beam_acc, yv_p + gh * beam_acc
@@ -120,7 +125,12 @@ def step_functions(system: CoupledSystem) -> StepFunctions:
     compression = road + phi.T @ y - wheel @ u
     rate = speed * (road_slope + phi_slope.T @ y) + phi.T @ yv - wheel @ uv
     law = p0 + kt * compression + ct * rate
-    contact = casadi.if_else(law > 0, law, 0) if system.uplift else law
+    if system.inertial.any():
+        travel = (2 * speed * (phi_slope.T @ yv) + speed ** 2 * (phi.T @ (curvature @ y))
+                  + travel_acc * (phi_slope.T @ y))
+        law = law + masses * (phi.T @ beam_acc + convective * travel)
+    contact = casadi.vertcat(*(law[i] if system.inertial[i] or not system.uplift
+                               else casadi.if_else(law[i] > 0, law[i], 0) for i in range(na)))
     r = casadi.vertcat(
         beam_effective @ beam_acc + beam_c @ yv_p + beam_k @ y_p + phi @ forces,
         vehicle_effective @ vehicle_acc + vehicle_c @ uv_p + vehicle_k @ u_p
@@ -141,13 +151,14 @@ def kinematics_row(kinematics: AxleKinematics, n: int) -> AxleKinematics:
 
 def step_parameters(system: CoupledSystem, predictors, kinematics: AxleKinematics,
                     out: np.ndarray | None = None) -> np.ndarray:
-    """The parameter vector p of one step: predictors, road, speeds, Φ and Φ' (column-major)."""
+    """The parameter vector p of one step: predictors, road, speeds, accelerations of travel,
+    Φ and Φ' (column-major)."""
     nb, nd, na = system.beam.elements - 1, system.n_dofs, system.n_axles
-    p = np.zeros(2 * nb + 2 * nd + 3 * na + 2 * nb * na) if out is None else out
+    offset = 2 * nb + 2 * nd + 4 * na
+    p = np.zeros(offset + 2 * nb * na) if out is None else out
     p[:] = 0.0
-    p[:2 * nb + 2 * nd + 3 * na] = np.concatenate(
-        [*predictors, kinematics.road_m, kinematics.road_slope, kinematics.v_m_s])
-    offset = 2 * nb + 2 * nd + 3 * na
+    p[:offset] = np.concatenate([*predictors, kinematics.road_m, kinematics.road_slope,
+                                 kinematics.v_m_s, kinematics.a_m_s2])
     columns = offset + nb * np.arange(na)
     for index, w_left, w_right in (kinematics.weights, kinematics.slope_weights):
         np.add.at(p, columns + index, w_left)
@@ -218,7 +229,7 @@ class NewtonStepper:
             if not np.all(np.isfinite(r)):
                 self._fail(t_s, kinematics, r, None, None,
                            "the residual is not finite (diverged)", iteration)
-            active = law > 0
+            active = (law > 0) | self.system.inertial
             key = active.tobytes()
             if key not in factors:
                 factors[key] = self._factor(t_s, kinematics)
@@ -301,7 +312,7 @@ def simulate_newton(system: CoupledSystem, times_s: np.ndarray | None = None,
         u, uv, ua = scheme.advance(u, uv, ua, z[nb:nb + nd], dt)
         rows["y"].append(y)
         rows["u"].append(u)
-        rows["F"].append(system.contact_forces(y, yv, u, uv, kinematics_row(at_step, n)))
+        rows["F"].append(system.contact_forces(y, yv, u, uv, kinematics_row(at_step, n), ya))
         rows["it"].append(iterations)
         if progress is not None and n % PROGRESS_STEPS == 0:
             progress(PROGRESS_STEPS)

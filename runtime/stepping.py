@@ -29,12 +29,18 @@ class History:
 
 
 def initial_state(system: CoupledSystem):
-    """Beam at rest, vehicles in static equilibrium, accelerations from the equations at t = 0."""
+    """Beam at rest, vehicles in static equilibrium, accelerations from the equations at t = 0
+    (moving masses on the deck share its acceleration)."""
     n_beam, n_dofs = system.beam.elements - 1, system.n_dofs
     y = np.zeros(n_beam)
     u = np.zeros(n_dofs)
     kinematics = system.axles_at(0.0)
-    forces = system.contact_forces(y, y, u, u, kinematics)
+    forces = system.contact_forces(y, y, u, u, kinematics, y)
+    mu_dx = system.beam.mass_per_length_kg_m * system.beam.dx_m
+    if system.inertial.any():  # F = F(ÿ = 0) + m φᵀÿ with μ ÿ = −Φ F/Δx: solved for F
+        phi = system.columns(kinematics.weights)
+        forces = np.linalg.solve(np.eye(system.n_axles) + system.rigid_mass[:, None]
+                                 * (phi.T @ phi) / mu_dx, forces)
     y_acc = system.beam_load(forces, kinematics[2]) / system.beam.mass_per_length_kg_m
     u_acc = (np.linalg.solve(system.vehicle_mass,
                              system.wheel_map.T @ (forces - system.static_loads))

@@ -8,6 +8,7 @@ the generator changes.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import importlib.util
 import os
@@ -135,6 +136,18 @@ class VehicleModel:
     @property
     def name(self) -> str:
         return self.description.name
+
+    def without_inertia(self) -> VehicleModel:
+        """The same vehicle with every moving mass (eqs 4–5) a moving force of the same weight
+        (eq 3), parameters kept: the comparison that shows what the inertia adds."""
+        if not np.any(self.rigid_mass > 0):
+            return self
+        d = self.description
+        forces = dataclasses.replace(
+            d, name=f"{d.name}-as-forces", source=f"{d.source}, as moving forces",
+            summary=f"{d.summary}; its moving masses as moving forces",
+            axles=tuple(dataclasses.replace(a, inertia="none") for a in d.axles))
+        return VehicleModel(forces, generated_module(forces), self.parameter_values)
 
     @property
     def parameters(self) -> dict[str, float]:

@@ -20,6 +20,7 @@ from .variation import (
     case_at,
     check_bounds,
     check_corners,
+    check_no_moving_masses,
     check_objective,
     check_uniform,
     check_vehicle,
@@ -75,6 +76,7 @@ def worst_event(case, varied: tuple[Varied, ...], objective: str = "daf_single",
     """
     begin = time.perf_counter()
     case = as_case(case)
+    check_no_moving_masses(case)
     check_uniform(case)
     objective = check_objective(objective)
     varied = tuple(varied)

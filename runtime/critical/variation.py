@@ -80,6 +80,17 @@ def check_objective(objective: object) -> str:
     return objective
 
 
+def check_no_moving_masses(case: Case) -> None:
+    """The smooth objective's step has tyres and moving forces only: refuse moving masses
+    (eqs 4–5) before any work, pointing to a sweep, whose runs include them."""
+    for i, crossing in enumerate(case.event.crossings, start=1):
+        if np.any(crossing.vehicle.rigid_mass > 0):
+            raise InputError(f"vehicles[{i}].model", crossing.vehicle.name,
+                             "a vehicle without moving-mass inertia: the critical-speed search "
+                             "does not model moving masses yet (`vbigen sweep` over the speed "
+                             "does)")
+
+
 def check_vehicle(case: Case, vehicle: object, field: str = "vehicle") -> int:
     """1-based vehicle number in case-file order → 0-based index."""
     n = len(case.event.crossings)

@@ -20,7 +20,8 @@ from vbigen.runtime.case import beam_from_table, case_from_dict, crossing_from_t
 from vbigen.runtime.events import Event
 from vbigen.runtime.vehicles import load_vehicle
 
-MODELS = ("sprung-mass", "quarter-car", "paper-truck", "moving-force")
+MODELS = ("sprung-mass", "quarter-car", "paper-truck", "moving-force", "moving-mass",
+          "moving-mass-convective")
 SCHEMES = ("newmark", "wilson")  # unconditionally stable: any Δt the step rules allow
 MAX_STEPS = 2000
 """Longest time grid drawn: a reference run of a few seconds (the tolerances count steps)."""
@@ -69,6 +70,8 @@ def vehicle_params(draw, model: str) -> dict:
                 "tyre_stiffness": tyre, "tyre_damping": draw(tyre_dampers(tyre, wheel))}
     if model == "moving-force":
         return {"mass": draw(floats(2e3, 4e4))}
+    if model.startswith("moving-mass"):  # up to a heavy truck's weight on one point
+        return {"mass": draw(floats(2e3, 1.5e5))}
     defaults = load_vehicle(model).parameters
     return {name: defaults[name] * draw(floats(0.7, 1.3)) for name in TRUCK_SCALED}
 

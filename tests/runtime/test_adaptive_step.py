@@ -90,7 +90,7 @@ def test_the_transition_matrices_are_the_stepwise_scheme(scheme):
     stepwise = np.concatenate(s.advance(x, v, a, a_theta, dt))
     state = np.concatenate([x, v, a])
     assert np.allclose(Phi[0] @ state + Gamma[0] @ f, stepwise, rtol=1e-12, atol=1e-12)
-    x_theta, v_theta = s.correct(x_p, v_p, np.linalg.solve(
-        M + s.gamma * h * C + s.beta * h * h * K, -C @ v_p - K @ x_p), h)
-    assert np.allclose(predict[0] @ state, np.concatenate([x_theta, v_theta]), rtol=1e-12,
-                       atol=1e-12)
+    a_theta = np.linalg.solve(M + s.gamma * h * C + s.beta * h * h * K, -C @ v_p - K @ x_p)
+    x_theta, v_theta = s.correct(x_p, v_p, a_theta, h)
+    assert np.allclose(predict[0] @ state, np.concatenate([x_theta, v_theta, a_theta]),
+                       rtol=1e-12, atol=1e-12)

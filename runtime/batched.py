@@ -266,6 +266,10 @@ class _Deck:
         self.x = np.array(beam.node_positions_m)                                     # (n,)
         self.local = local_moment_factor(beam.stencil, beam.moment_stencil) * self.dx
         self.field_bound = np.sqrt(2 / beam.elements)  # |S_j(x)| ≤ √(2/N)
+        # Σ_q S_j(x_q)(L − x_q)/L and Σ_q S_j(x_q) x_q/L: each mode's share of the reactions
+        share = self.x / self.span
+        self.reaction_shapes = np.stack([(1 - share) @ self.shapes, share @ self.shapes], 1)
+        self.peaks = self._deflection_peaks()
 
     def at_points(self, x_m: np.ndarray, slopes: bool):
         """ψ_j = S_j(x) of the integrated modes at points x (..., J), linear between nodes, and
@@ -297,14 +301,48 @@ class _Deck:
         index = np.concatenate([rows + i, rows + i + 1], axis=1).ravel()
         return np.bincount(index, values, minlength=B * self.n).reshape(B, self.n)
 
-    def static_moment(self, nodal: np.ndarray) -> np.ndarray:
-        """FD static moment at every node (N·m, sagging +) under nodal forces (B, n) in N."""
+    def running_moment(self, nodal: np.ndarray) -> np.ndarray:
+        """Γ F: the exact beam's (and the 3-point stencil's) static moment at every node,
+        Σ_q min(x_p, x_q)(L − max(x_p, x_q))/L F_q, under nodal forces F (B, n), by two
+        running sums."""
         arm = self.x * nodal
         below = np.cumsum(arm, axis=1) - arm                    # Σ_{q<p} x_q F_q
         load_below = np.cumsum(nodal, axis=1) - nodal           # Σ_{q<p} F_q
         total, total_arm = load_below[:, -1:] + nodal[:, -1:], below[:, -1:] + arm[:, -1:]
-        return (below + self.x * (total - load_below - total_arm / self.span)
-                + self.local * nodal)
+        return below + self.x * (total - load_below - total_arm / self.span)
+
+    def static_moment(self, nodal: np.ndarray) -> np.ndarray:
+        """FD static moment at every node (N·m, sagging +) under nodal forces (B, n) in N."""
+        return self.running_moment(nodal) + self.local * nodal
+
+    def static_deflection(self, nodal: np.ndarray) -> np.ndarray:
+        """EI times the FD static deflection (downward) at every node under nodal forces
+        (B, n) in N: Δx Γ(Γ F), N·m³.
+
+        With D4 = D2² (D2 the 3-point stencil, hinged) K y = f reads D2² y = −Δx³ F/EI and
+        the 3-point moment is Γ F = −Δx D2⁻¹ F, so y_down = −y = (Δx³/EI) D2⁻¹ D2⁻¹ F =
+        (Δx/EI) Γ(Γ F): the moment field taken as nodal forces once more.
+        """
+        return self.dx * self.running_moment(self.running_moment(nodal))
+
+    def _deflection_peaks(self) -> np.ndarray:
+        """h_q = max_p g(p, q) (m³, at EI = 1) of the FD deflection kernel g = Δx Γ² per unit
+        force at each node q: the beam's deflection influence plus Δx² Γ/6 (DESIGN §1.8)."""
+        x, L, out = self.x, self.span, np.empty(self.n)
+        for a in range(0, self.n, 256):
+            xq = x[a:a + 256, None]
+            lo, hi = np.minimum(x, xq), np.maximum(x, xq)
+            gamma = lo * (L - hi) / L
+            out[a:a + 256] = (gamma * (2 * L * hi - hi * hi - lo * lo + self.dx ** 2) / 6
+                              ).max(axis=1)
+        return out
+
+    def deflection_bound(self, i, wl, wr, loads) -> np.ndarray:
+        """EI times an upper bound of the FD static deflection at any node under loads
+        (..., A) at the points (i, wl, wr): Σ_a |F_a| (w_i h_i + w_{i+1} h_{i+1}), each load's
+        largest deflection anywhere (``_deflection_peaks``) as it is spread."""
+        h = self.peaks
+        return (np.abs(loads) * (wl * h[i] + wr * h[i + 1])).sum(axis=-1)
 
     def vehicle_envelope(self, offsets_m: np.ndarray, loads_n: np.ndarray):
         """One vehicle's largest static moment as a function of its front axle's position x_f.
@@ -433,8 +471,9 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     state, forces = stepper.initial_state(beam.dx_m, st.mu, st.P0, st.kt, st.ct, st.uplift,
                                           st.vehicles, k0)
     steps = int(st.steps.max())
-    record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan)
-    record(0, state[0][:, 0], forces, k0, np.zeros(B, int))
+    record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan,
+                       np.array([s.beam.flexural_rigidity_n_m2 for s in systems]))
+    record(0, state[0], forces, k0, np.zeros(B, int))
     dts = np.stack([step_lengths(t) for t in st.times])
     dt, prepared = np.full((B, 1), np.nan), None
     for first in range(1, steps + 1, KINEMATICS_CHUNK):
@@ -470,7 +509,7 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
                     f"{batched_step.MAX_ACTIVE_SET_ITERATIONS} iterations")
             k = at(ends, j)
             forces = forces_now(state, k)
-            record(step, state[0][:, 0], forces, k, iterations)
+            record(step, state[0], forces, k, iterations)
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
 
@@ -491,15 +530,27 @@ class _Recorder:
     node, the dynamic part is at most √(2/N) Σ_j |m_j (q_j − p_j/k_j)|, so only steps whose
     bound can beat a value already found are evaluated exactly, and only those whose
     loaded-node bound still can on every node.
+
+    The other responses (``responses``, DESIGN §1.8–§1.10) come from the same record and the
+    modal accelerations q̈ kept per step: the downward deflection −Σ_j≤J S_j (q_j − p_j/k_j)
+    plus the FD static deflection of the tyre forces (all modes, as the moment), the deck
+    acceleration Σ_j≤J S_j q̈_j (the modes above J follow the forces
+    statically and carry no acceleration; with all modes it is the reference's discrete
+    model) and the support reactions of the tyre forces and of μΔx Σ_j q̈_j S_j. Their maxima
+    are sought as the moment's: bounds per step, exact fields only where a bound can beat the
+    value found at the most promising step.
     """
 
     def __init__(self, st: _Stack, deck: _Deck, beam, B: int, A: int, steps: int,
-                 midspan: bool):
+                 midspan: bool, rigidity: np.ndarray):
+        """``rigidity``: EI of each scenario (N·m²)."""
         self.st, self.deck, self.beam = st, deck, beam
+        self.rigidity = rigidity
         self.mid = midspan_unknown(beam) if midspan else None
         self.modal = np.zeros((steps + 1, B, deck.modes))
         self.forces = np.zeros((steps + 1, B, A))
         self.iterations = np.zeros((steps + 1, B), int)
+        self.acceleration = np.zeros((steps + 1, B, deck.modes))
         self.deflection = np.zeros((steps + 1, B)) if self.mid is not None else None
         self.static_part = 1 / (deck.dx * st.k)  # q_j − p_j/k_j = q_j + Σ ψ_aj F_a/(Δx k_j)
         self.running(np.arange(B))
@@ -512,15 +563,20 @@ class _Recorder:
         self.rows = slice(None) if len(rows) == len(self.st.steps) else rows
         self.moment_factor, self.static_factor = self.st.m[rows], self.static_part[rows]
 
-    def __call__(self, step, q, forces, k, iterations):
-        """Keep step ``step`` of the running scenarios."""
-        rows = self.rows
+    def __call__(self, step, beam, forces, k, iterations):
+        """Keep step ``step`` of the running scenarios; ``beam`` is their [q, q̇, q̈]
+        (B, 3, J)."""
+        rows, q = self.rows, beam[:, 0]
+        self._keep_responses(step, beam)
         self.modal[step, rows] = self.moment_factor * (
             q + np.matmul(forces[:, None, :], k[0])[:, 0] * self.static_factor)
         self.forces[step, rows] = forces
         self.iterations[step, rows] = iterations
         if self.deflection is not None:
             self.deflection[step, rows] = self.deck.at_node(q, self.mid)
+
+    def _keep_responses(self, step, beam) -> None:
+        self.acceleration[step, self.rows] = beam[:, 2]
 
     def _positions(self, s, b):
         """The axles' x (m) at steps s of scenarios b (arrays of one shape): (..., A)."""
@@ -608,6 +664,90 @@ class _Recorder:
                                    .max(axis=0) for a in range(0, len(front), size)], axis=0)
         return out
 
+    def _largest(self, bound: np.ndarray, exact, t: np.ndarray):
+        """Per scenario the largest value of a field over nodes and steps, its node and time,
+        from ``bound`` (S + 1, B), an upper bound of each step's maximum (−inf where a scenario
+        has ended), and ``exact(s, b)``, each row's (maximum, node): exact at the step of the
+        largest bound, then at every step whose bound reaches that."""
+        B = bound.shape[1]
+        top = np.argmax(bound, axis=0)
+        first, _ = exact(top, np.arange(B))
+        steps, scenarios = np.nonzero(bound + 1e-12 * np.abs(bound) >= first)
+        size = ROWS // 4  # rows of N − 1 nodes each
+        value, node = (np.concatenate(p) for p in zip(*[
+            exact(steps[a:a + size], scenarios[a:a + size])
+            for a in range(0, len(steps), size)], strict=True))
+        return self._first_largest(steps, scenarios, value, node, t, B)
+
+    def _deflection_at(self, s, b):
+        """The downward deflection field's maximum and node at steps s of scenarios b."""
+        deck, forces = self.deck, self.forces[s, b]
+        x = self._positions(s, b)
+        dynamic = self.modal[s, b] / self.st.m[b]                 # q_j − p_j/k_j
+        i, wl, wr = self.beam.point_weights(x)
+        field = (deck.static_deflection(deck.nodal_forces(i, wl, wr, forces))
+                 / self.rigidity[b][:, None] - deck.modal_field(dynamic))
+        node = np.argmax(field, axis=1)
+        return field[np.arange(len(s)), node], node
+
+    def _static_deflection_at(self, s, b):
+        """The static loads' downward deflection maximum and node at steps s of scenarios b."""
+        i, wl, wr = self.beam.point_weights(self._positions(s, b))
+        field = self.deck.static_deflection(self.deck.nodal_forces(i, wl, wr, self.st.P0[b])) \
+            / self.rigidity[b][:, None]
+        node = np.argmax(field, axis=1)
+        return field[np.arange(len(s)), node], node
+
+    def _acceleration_at(self, s, b):
+        """The largest |Σ_j≤J S_j q̈_j| over the nodes and its node at steps s of scenarios b."""
+        field = np.abs(self.deck.modal_field(self.acceleration[s, b]))
+        node = np.argmax(field, axis=1)
+        return field[np.arange(len(s)), node], node
+
+    def responses(self, t: np.ndarray, live: np.ndarray) -> dict:
+        """Per scenario (B,): the largest downward deflection and the static loads', the
+        largest |acceleration| with its node and time, and the largest |reaction| of each
+        support with the static loads' (B, 2); in row chunks, as ``peaks``."""
+        st, deck, beam = self.st, self.deck, self.beam
+        B = len(st.steps)
+        size = max(1, ROWS // B)
+        shape = (len(t), B)
+        dynamic, static, moving = np.empty(shape), np.empty(shape), np.empty(shape)
+        shear, static_shear = np.zeros((B, 2)), np.zeros((B, 2))
+        for a in range(0, len(t), size):
+            rows = slice(a, a + size)
+            s, b = np.broadcast_to(np.arange(a, min(a + size, len(t)))[:, None],
+                                   (min(size, len(t) - a), B)), \
+                np.broadcast_to(np.arange(B), (min(size, len(t) - a), B))
+            x = self._positions(s, b)                                         # (S, B, A)
+            forces, loads = self.forces[rows], np.broadcast_to(st.P0, x.shape)
+            i, wl, wr = beam.point_weights(x)
+            dynamic[rows] = (deck.deflection_bound(i, wl, wr, forces) / self.rigidity
+                             + deck.dynamic_bound(self.modal[rows] / st.m))
+            static[rows] = deck.deflection_bound(i, wl, wr, loads) / self.rigidity
+            moving[rows] = deck.dynamic_bound(self.acceleration[rows])
+            span = (x >= 0) & (x <= deck.span)
+            inertia = (st.mu * deck.dx)[None] * np.einsum("sbj,jk->sbk",
+                                                          self.acceleration[rows],
+                                                          deck.reaction_shapes)
+            ok = live[rows][..., None]
+            for k, (f, extra) in enumerate(((forces, inertia), (loads, None))):
+                f = np.where(span, f, 0.0)
+                right = np.sum(f * x, axis=-1) / deck.span
+                reactions = np.stack([np.sum(f, axis=-1) - right, right], axis=-1)
+                if extra is not None:
+                    reactions = reactions + extra
+                out = shear if k == 0 else static_shear
+                np.maximum(out, np.where(ok, np.abs(reactions), 0.0).max(axis=0), out=out)
+        dead = ~live
+        dynamic[dead], static[dead], moving[dead] = -np.inf, -np.inf, -np.inf
+        deflection, _, _ = self._largest(dynamic, self._deflection_at, t)
+        static_deflection, _, _ = self._largest(static, self._static_deflection_at, t)
+        acceleration, node, when = self._largest(moving, self._acceleration_at, t)
+        return {"deflection": deflection, "static_deflection": static_deflection,
+                "acceleration": acceleration, "acceleration_node": node,
+                "t_acceleration": when, "shear": shear, "static_shear": static_shear}
+
     def peaks(self) -> list[Peaks]:
         """Maxima over nodes and steps, per scenario, with the records.
 
@@ -657,6 +797,7 @@ class _Recorder:
             best[better], node[better], t_max[better] = (value[better], node_at[better],
                                                          t_at[better])
         mid = None if self.mid is None else np.concatenate([m for _, m in bounds])
+        more = self.responses(t, live)
         out = []
         for b in range(len(best)):
             n = int(st.steps[b]) + 1
@@ -665,5 +806,9 @@ class _Recorder:
                 "static_moment": mid[:n, b, 1]}
             out.append(Peaks(float(best[b]), int(node[b]), float(t_max[b]), float(static[b]),
                              float(single[b]), t[:n, b], self.forces[:n, b] <= 0.0,
-                             self.iterations[:n, b], midspan))
+                             self.iterations[:n, b], midspan, float(more["deflection"][b]),
+                             float(more["static_deflection"][b]),
+                             float(more["acceleration"][b]), int(more["acceleration_node"][b]),
+                             float(more["t_acceleration"][b]), tuple(more["shear"][b]),
+                             tuple(more["static_shear"][b]), self.forces[:n, b]))
         return out

@@ -287,7 +287,7 @@ def simulate_newton(system: CoupledSystem, times_s: np.ndarray | None = None,
     at_step = system.axles_at(t)
     (y, yv, ya), (u, uv, ua), forces = initial_state(system)
     z = np.concatenate([ya, ua, forces])
-    rows = {"y": [y], "u": [u], "F": [forces], "it": [0]}
+    rows = {"y": [y], "u": [u], "F": [forces], "it": [0], "a": [ya]}
     for n in range(1, len(t)):
         dt = steps[n - 1]
         if dt not in steppers:
@@ -303,9 +303,11 @@ def simulate_newton(system: CoupledSystem, times_s: np.ndarray | None = None,
         rows["u"].append(u)
         rows["F"].append(system.contact_forces(y, yv, u, uv, kinematics_row(at_step, n)))
         rows["it"].append(iterations)
+        rows["a"].append(ya)
         if progress is not None and n % PROGRESS_STEPS == 0:
             progress(PROGRESS_STEPS)
     if progress is not None:
         progress((len(t) - 1) % PROGRESS_STEPS)
     return History(t, np.array(rows["y"]), np.array(rows["u"]).reshape(len(t), nd),
-                   np.array(rows["F"]), np.array(rows["it"]))
+                   np.array(rows["F"]), np.array(rows["it"]),
+                   acceleration_m_s2=np.array(rows["a"]))

@@ -57,7 +57,7 @@ def simulate_reference(system: CoupledSystem, times_s: np.ndarray | None = None,
     scheme = system.scheme
     t = time_axis(system.event.duration_s, system.dt_s) if times_s is None else times_s
     (y, yv, ya), (u, uv, ua), forces = initial_state(system)
-    rows = {"y": [y], "u": [u], "F": [forces], "it": [0]}
+    rows = {"y": [y], "u": [u], "F": [forces], "it": [0], "a": [ya]}
     dts = step_lengths(t)
     for n in range(1, len(t)):
         dt = dts[n - 1]
@@ -72,9 +72,11 @@ def simulate_reference(system: CoupledSystem, times_s: np.ndarray | None = None,
         rows["u"].append(u)
         rows["F"].append(system.contact_forces(y, yv, u, uv, system.axles_at(t[n])))
         rows["it"].append(iterations)
+        rows["a"].append(ya)
         if progress is not None and n % PROGRESS_STEPS == 0:
             progress(PROGRESS_STEPS)
     if progress is not None:
         progress((len(t) - 1) % PROGRESS_STEPS)
     return History(t, np.array(rows["y"]), np.array(rows["u"]).reshape(len(t), system.n_dofs),
-                   np.array(rows["F"]), np.array(rows["it"]))
+                   np.array(rows["F"]), np.array(rows["it"]),
+                   acceleration_m_s2=np.array(rows["a"]))

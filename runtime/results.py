@@ -5,7 +5,8 @@
 - ``daf_single``: the same dynamic maximum over the static maximum of the first vehicle alone
   (the normalisation of the paper's Table 4);
 - ``cop``: x/L where the dynamic maximum occurs, with its time ``t_max_s``;
-- stresses |σ| = M (h/2)/I (eqs 25–27, eq 26 read as M = EI y'') when a section height is given.
+- stresses |σ| = M (h/2)/I (eqs 25–27, eq 26 read as M = EI y'') when a section height is given;
+- deflection, deck acceleration, support shear and axle-force extremes (DESIGN §1.8–§1.11).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 
 from .coupling import CoupledSystem
 from .stepping import History
@@ -32,7 +34,9 @@ class ContactLoss:
 
 @dataclass(frozen=True)
 class Result:
-    """The quantities of one simulation, SI units (N·m, Pa, s, m)."""
+    """The quantities of one simulation, SI units (N·m, Pa, s, m, N, m/s²): moments sagging
+    positive, deflections downward positive, shear per support from the left, axle forces per
+    stacked axle (vehicle by vehicle, front to rear) over the steps it is on the span."""
 
     daf: float
     daf_single: float
@@ -49,10 +53,23 @@ class Result:
     iterations_max: int
     iterations_total: int
     solver: str
+    max_deflection_m: float
+    max_static_deflection_m: float
+    daf_deflection: float
+    max_acceleration_m_s2: float
+    max_acceleration_x: float
+    t_max_acceleration_s: float
+    max_shear_n: tuple[float, ...]
+    max_static_shear_n: tuple[float, ...]
+    daf_shear: tuple[float, ...]
+    max_axle_force_n: tuple[float | None, ...]
+    min_axle_force_n: tuple[float | None, ...]
+    static_axle_load_n: tuple[float, ...]
     midspan: dict = field(repr=False, default_factory=dict)
     history: History | None = field(repr=False, default=None)
-    #: on request (``keep_history``): ``x_m`` (interior nodes), ``deflection_m`` and
-    #: ``moment_n_m`` fields of shape (n_t, N-1), ``static_moment_n_m`` likewise
+    #: on request (``keep_history``): ``x_m`` (interior nodes), ``deflection_m`` (upward) and
+    #: ``moment_n_m`` fields of shape (n_t, N-1), ``static_moment_n_m``,
+    #: ``static_deflection_m`` (downward) and ``acceleration_m_s2`` (upward) likewise
     fields: dict = field(repr=False, default_factory=dict)
     #: inputs outside their plausible range that ``solver.allow_unphysical`` let through
     warnings: tuple[str, ...] = ()
@@ -61,7 +78,8 @@ class Result:
         """The JSON object of ``vbigen simulate --json``: the scalar fields under their own
         names, contact losses as objects, and the unit of every number (README)."""
         return {
-            **{name: getattr(self, name) for name in SUMMARY_FIELDS},
+            **{name: (list(value) if isinstance(value := getattr(self, name), tuple) else value)
+               for name in SUMMARY_FIELDS},
             "lost_contact": [vars(c) for c in self.lost_contact],
             "warnings": list(self.warnings),
             "units": UNITS,
@@ -96,6 +114,24 @@ RESULT_COLUMNS = (
     Column("iterations_max", "int64", "1", "solver iterations in one step, at most"),
     Column("iterations_total", "int64", "1", "solver iterations over the run"),
     Column("solver", "string", "", "the solver that ran the case"),
+    Column("max_deflection_m", "float64", "m", "max downward deflection over x and t"),
+    Column("max_static_deflection_m", "float64", "m", "max downward deflection of the static "
+           "axle loads at the same positions"),
+    Column("daf_deflection", "float64", "1", "max deflection / max static deflection"),
+    Column("max_acceleration_m_s2", "float64", "m/s^2", "max |deck acceleration| over nodes "
+           "and steps"),
+    Column("max_acceleration_x", "float64", "x/L", "where the max |acceleration| occurs"),
+    Column("t_max_acceleration_s", "float64", "s", "when the max |acceleration| occurs"),
+    Column("max_shear_n", "list<float64>", "N", "max |shear force| at each support, from the "
+           "left"),
+    Column("max_static_shear_n", "list<float64>", "N", "max static reaction of the static axle "
+           "loads at each support"),
+    Column("daf_shear", "list<float64>", "1", "max shear / max static shear, per support"),
+    Column("max_axle_force_n", "list<float64>", "N", "largest tyre force of each axle while on "
+           "the span (stacked axles, vehicle by vehicle, front to rear)"),
+    Column("min_axle_force_n", "list<float64>", "N", "smallest tyre force of each axle while on "
+           "the span"),
+    Column("static_axle_load_n", "list<float64>", "N", "static axle load P0 of each axle"),
 )
 """The scalar results of a run, as ``Result`` fields, JSON keys and table columns."""
 SUMMARY_FIELDS = tuple(c.name for c in RESULT_COLUMNS)
@@ -124,15 +160,70 @@ def contact_losses(system: CoupledSystem, t_s: np.ndarray,
     return tuple(losses)
 
 
-def static_moment_fields(system: CoupledSystem, t_s: np.ndarray, mask=None) -> np.ndarray:
-    """Quasi-static moment fields (n_t, N-1) of the static axle loads at the times t."""
+def static_nodal_loads(system: CoupledSystem, t_s: np.ndarray, mask=None) -> np.ndarray:
+    """Nodal load intensities (n_t, N-1), N/m upward, of the static axle loads at the times t."""
     loads = system.static_loads if mask is None else np.where(mask, system.static_loads, 0.0)
     index, wl, wr = system.beam.point_weights(system.event.axle_positions_m(t_s))
     nodal = np.zeros((len(t_s), system.beam.elements - 1))
     rows = np.broadcast_to(np.arange(len(t_s))[:, None], index.shape)
     np.add.at(nodal, (rows, index), -loads * wl / system.beam.dx_m)
     np.add.at(nodal, (rows, index + 1), -loads * wr / system.beam.dx_m)
-    return nodal @ system.static_moment_influence.T
+    return nodal
+
+
+def static_moment_fields(system: CoupledSystem, t_s: np.ndarray, mask=None) -> np.ndarray:
+    """Quasi-static moment fields (n_t, N-1) of the static axle loads at the times t."""
+    return static_nodal_loads(system, t_s, mask) @ system.static_moment_influence.T
+
+
+def static_deflection_fields(system: CoupledSystem, t_s: np.ndarray) -> np.ndarray:
+    """Quasi-static downward deflections (n_t, N-1), m, of the static axle loads at the times
+    t: K⁻¹ applied to their nodal loads (DESIGN §1.8)."""
+    factor = scipy.linalg.cho_factor(system.beam_stiffness)
+    return -scipy.linalg.cho_solve(factor, static_nodal_loads(system, t_s).T).T
+
+
+def on_span(system: CoupledSystem, x_m: np.ndarray) -> np.ndarray:
+    """Whether each axle position is on the span, 0 ≤ x ≤ L."""
+    return (x_m >= 0.0) & (x_m <= system.beam.span_m)
+
+
+def support_reactions(system: CoupledSystem, t_s: np.ndarray, forces_n: np.ndarray,
+                      acceleration_m_s2: np.ndarray | None = None) -> np.ndarray:
+    """Reactions (n_t, 2), N upward, at the left and right supports (DESIGN §1.10).
+
+    From the discrete equilibrium of the FD beam under its effective load f − μÿ: the tyre
+    forces F_a (pressing down) of the axles on the span, Σ_a F_a (L − x_a)/L at the left and
+    Σ_a F_a x_a/L at the right (the lever rule, which the linear spreading onto two nodes
+    keeps exactly, a force on a support node included), plus the deck's inertia
+    μΔx Σ_q ÿ_q (L − x_q)/L and μΔx Σ_q ÿ_q x_q/L (ÿ upward, (n_t, N-1); none if not given:
+    the static reactions). The damping forces C ẏ are left out: the damping stands for the
+    deck's own dissipation, so its forces act within the sections (internal, like the elastic
+    K y) and load no support; the supports balance the external loads and the inertia.
+    """
+    beam = system.beam
+    x = system.event.axle_positions_m(t_s)
+    loads = np.where(on_span(system, x), forces_n, 0.0)
+    right = np.sum(loads * x, axis=-1) / beam.span_m
+    left = np.sum(loads, axis=-1) - right
+    if acceleration_m_s2 is not None:
+        share = beam.node_positions_m / beam.span_m
+        inertia = beam.mass_per_length_kg_m * beam.dx_m * acceleration_m_s2
+        left = left + inertia @ (1.0 - share)
+        right = right + inertia @ share
+    return np.stack([left, right], axis=-1)
+
+
+def axle_force_extremes(system: CoupledSystem, t_s: np.ndarray, forces_n: np.ndarray):
+    """Per stacked axle, the largest and smallest tyre force (N) over the steps when it is on
+    the span (off it the force is the road's, not the bridge's); None for an axle that never
+    is."""
+    on = on_span(system, system.event.axle_positions_m(t_s))
+    high = np.where(on, forces_n, -np.inf).max(axis=0)
+    low = np.where(on, forces_n, np.inf).min(axis=0)
+    seen = on.any(axis=0)
+    return (tuple(float(v) if s else None for v, s in zip(high, seen, strict=True)),
+            tuple(float(v) if s else None for v, s in zip(low, seen, strict=True)))
 
 
 @dataclass(frozen=True)
@@ -148,6 +239,14 @@ class Peaks:
     contact_off: np.ndarray        # (n_t, n_axles) tyre force ≤ 0
     iterations: np.ndarray         # (n_t,)
     midspan: dict
+    max_deflection_m: float        # downward
+    max_static_deflection_m: float
+    max_acceleration_m_s2: float   # |ÿ|
+    acceleration_node: int         # interior unknown index of the max |ÿ|
+    t_max_acceleration_s: float
+    max_shear_n: tuple             # |reaction| per support, from the left
+    max_static_shear_n: tuple
+    contact_force_n: np.ndarray    # (n_t, n_axles)
 
 
 def assemble(system: CoupledSystem, peaks: Peaks, *, dt_rule: str, solver: str,
@@ -157,6 +256,7 @@ def assemble(system: CoupledSystem, peaks: Peaks, *, dt_rule: str, solver: str,
     if not (np.isfinite(peaks.max_moment_n_m) and peaks.max_static_moment_n_m > 0):
         raise ArithmeticError(f"non-finite or zero moments (max {peaks.max_moment_n_m}, "
                               f"static {peaks.max_static_moment_n_m}): no load on the bridge?")
+    highest, lowest = axle_force_extremes(system, peaks.t_s, peaks.contact_force_n)
     return Result(
         daf=peaks.max_moment_n_m / peaks.max_static_moment_n_m,
         daf_single=peaks.max_moment_n_m / peaks.max_static_moment_single_n_m,
@@ -169,8 +269,20 @@ def assemble(system: CoupledSystem, peaks: Peaks, *, dt_rule: str, solver: str,
         lost_contact=contact_losses(system, peaks.t_s, peaks.contact_off),
         steps=len(peaks.t_s) - 1, dt_s=system.dt_s, dt_rule=dt_rule,
         iterations_max=int(peaks.iterations.max()),
-        iterations_total=int(peaks.iterations.sum()), solver=solver, midspan=peaks.midspan,
-        history=history, fields=fields or {})
+        iterations_total=int(peaks.iterations.sum()), solver=solver,
+        max_deflection_m=peaks.max_deflection_m,
+        max_static_deflection_m=peaks.max_static_deflection_m,
+        daf_deflection=peaks.max_deflection_m / peaks.max_static_deflection_m,
+        max_acceleration_m_s2=peaks.max_acceleration_m_s2,
+        max_acceleration_x=float(beam.node_positions_m[peaks.acceleration_node] / beam.span_m),
+        t_max_acceleration_s=peaks.t_max_acceleration_s,
+        max_shear_n=tuple(map(float, peaks.max_shear_n)),
+        max_static_shear_n=tuple(map(float, peaks.max_static_shear_n)),
+        daf_shear=tuple(float(a / b) for a, b in zip(peaks.max_shear_n,
+                                                     peaks.max_static_shear_n, strict=True)),
+        max_axle_force_n=highest, min_axle_force_n=lowest,
+        static_axle_load_n=tuple(map(float, system.static_loads)),
+        midspan=peaks.midspan, history=history, fields=fields or {})
 
 
 def midspan_unknown(beam) -> int | None:
@@ -191,12 +303,23 @@ def evaluate(system: CoupledSystem, history: History, *, dt_rule: str, solver: s
     midspan = {} if mid is None else {
         "t": history.t_s, "deflection": history.deflection_m[:, mid],
         "moment": moments[:, mid], "static_moment": static[:, mid]}
-    peaks = Peaks(float(moments[step, node]), int(node), float(history.t_s[step]),
-                  float(static.max()), float(static_single.max()), history.t_s,
-                  history.contact_force_n <= 0.0, history.iterations, midspan)
+    t, forces, acceleration = history.t_s, history.contact_force_n, history.acceleration_m_s2
+    static_deflection = static_deflection_fields(system, t)
+    a_step, a_node = np.unravel_index(int(np.argmax(np.abs(acceleration))), acceleration.shape)
+    shear = np.abs(support_reactions(system, t, forces, acceleration)).max(axis=0)
+    static_shear = support_reactions(system, t, np.broadcast_to(system.static_loads,
+                                                                forces.shape)).max(axis=0)
+    peaks = Peaks(float(moments[step, node]), int(node), float(t[step]),
+                  float(static.max()), float(static_single.max()), t,
+                  forces <= 0.0, history.iterations, midspan,
+                  float(-history.deflection_m.min()), float(static_deflection.max()),
+                  float(abs(acceleration[a_step, a_node])), int(a_node), float(t[a_step]),
+                  tuple(shear), tuple(static_shear), forces)
     if not keep_history:
         return assemble(system, peaks, dt_rule=dt_rule, solver=solver)
     fields = {"x_m": system.beam.node_positions_m, "deflection_m": history.deflection_m,
-              "moment_n_m": moments, "static_moment_n_m": static}
+              "moment_n_m": moments, "static_moment_n_m": static,
+              "static_deflection_m": static_deflection,
+              "acceleration_m_s2": acceleration}
     return assemble(system, peaks, dt_rule=dt_rule, solver=solver, history=history,
                     fields=fields)

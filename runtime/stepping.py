@@ -26,6 +26,8 @@ class History:
     vehicle_displacement: np.ndarray  # (n_t, n_dofs) stacked vehicle DOFs
     contact_force_n: np.ndarray     # (n_t, n_axles) pressing on the deck
     iterations: np.ndarray          # (n_t,) solver iterations per step (0 at t = 0)
+    acceleration_m_s2: np.ndarray   # (n_t, N-1) interior nodes, upward: ÿ at each t_n (the
+    #                                 scheme's t_{n+1} value of each step; at t = 0 the initial)
 
 
 def initial_state(system: CoupledSystem):

@@ -672,7 +672,8 @@ class _Recorder:
         B = bound.shape[1]
         top = np.argmax(bound, axis=0)
         first, _ = exact(top, np.arange(B))
-        steps, scenarios = np.nonzero(bound + 1e-12 * np.abs(bound) >= first)
+        margin = 1e-12 * np.abs(np.where(np.isfinite(bound), bound, 0.0))  # rounding
+        steps, scenarios = np.nonzero(bound + margin >= first)
         size = ROWS // 4  # rows of N − 1 nodes each
         value, node = (np.concatenate(p) for p in zip(*[
             exact(steps[a:a + size], scenarios[a:a + size])

@@ -69,6 +69,34 @@ def assert_equals_reference(batch):
                                atol=relative * abs(deflection).max())
         assert [(c.vehicle, c.axle) for c in batched.lost_contact] == \
                [(c.vehicle, c.axle) for c in reference.lost_contact]
+        assert_responses_agree(case, batched, reference, relative)
+
+
+def assert_responses_agree(case, ours, theirs, relative):
+    """Deflection, acceleration, shear and axle forces (DESIGN §1.8–§1.11), to the stopping
+    rules' ``relative`` error of the loads (P the largest static axle load). Deflections are
+    proportional to the loads; an error δF ≤ relative·P in a tyre force moves a node's
+    acceleration by at most δF/(μΔx) (the step's effective mass per node is at least μΔx) and
+    a reaction by δF, and the inertia μΔx Σ ÿ of the N − 1 nodes by (N − 1) δF at most."""
+    beam, P = case.beam, max(theirs.static_axle_load_n)
+    assert abs(ours.max_deflection_m - theirs.max_deflection_m) <= \
+        relative * abs(theirs.max_deflection_m)
+    assert ours.max_static_deflection_m == pytest.approx(theirs.max_static_deflection_m,
+                                                         rel=STATIC)
+    acceleration = relative * P / (beam.mass_per_length_kg_m * beam.dx_m)
+    assert abs(ours.max_acceleration_m_s2 - theirs.max_acceleration_m_s2) <= \
+        relative * theirs.max_acceleration_m_s2 + acceleration
+    assert (ours.max_acceleration_x, ours.t_max_acceleration_s) == \
+        (theirs.max_acceleration_x, theirs.t_max_acceleration_s)
+    shear = relative * P * (len(theirs.static_axle_load_n) + beam.elements - 1)
+    assert np.allclose(ours.max_shear_n, theirs.max_shear_n, rtol=relative, atol=shear)
+    assert np.allclose(ours.max_static_shear_n, theirs.max_static_shear_n, rtol=1e-12)
+    for mine, reference in ((ours.max_axle_force_n, theirs.max_axle_force_n),
+                            (ours.min_axle_force_n, theirs.min_axle_force_n)):
+        assert [m is None for m in mine] == [r is None for r in reference]
+        assert all(abs(m - r) <= relative * P for m, r in zip(mine, reference, strict=True)
+                   if r is not None)
+    assert ours.static_axle_load_n == theirs.static_axle_load_n
 
 
 @settings(max_examples=examples(8), deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -9,12 +9,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from profiles import examples
 from scenarios import MODELS, SCHEMES, cases, meshes
+from test_batched import assert_responses_agree
 from vbigen.runtime import newton, reference
 from vbigen.runtime.case import case_from_dict
 from vbigen.runtime.coupling import CoupledSystem
 from vbigen.runtime.integrators import time_axis
 from vbigen.runtime.newton import simulate_newton, step_parameters
 from vbigen.runtime.reference import simulate_reference
+from vbigen.runtime.results import evaluate
 from vbigen.runtime.simulate import simulate
 from vbigen.runtime.stepping import ConvergenceError, initial_state
 
@@ -76,6 +78,16 @@ def test_newton_agrees_with_trial_and_error(raw):
                                * max(np.abs(theirs.vehicle_displacement).max(initial=0.0),
                                      compression))
     assert ours.iterations[0] == 0 and ours.iterations[1:].min() >= 1
+    # the deck accelerations: δF ≤ tolerance·P moves ÿ by at most δF/(μΔx) (test_batched)
+    beam = case.beam
+    np.testing.assert_allclose(ours.acceleration_m_s2, theirs.acceleration_m_s2, rtol=0,
+                               atol=tolerance(theirs) * (
+                                   np.abs(theirs.acceleration_m_s2).max()
+                                   + system.static_loads.max()
+                                   / (beam.mass_per_length_kg_m * beam.dx_m)))
+    assert_responses_agree(case, evaluate(system, ours, dt_rule="", solver="newton"),
+                           evaluate(system, theirs, dt_rule="", solver="reference"),
+                           tolerance(theirs))
 
 
 def test_rounding_in_stiff_beam_rows_is_within_tolerance():

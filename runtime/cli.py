@@ -109,6 +109,20 @@ def _simulate(args) -> int:
           f"t = {result.t_max_s:.3f} s; static max {result.max_static_moment_n_m / 1e3:.1f} kN·m")
     if result.max_stress_pa is not None:
         print(f"max extreme-fibre stress {result.max_stress_pa / 1e6:.2f} MPa")
+    print(f"max deflection {result.max_deflection_m * 1e3:.3f} mm (static "
+          f"{result.max_static_deflection_m * 1e3:.3f} mm, DAF {result.daf_deflection:.4f})")
+    print(f"max deck acceleration {result.max_acceleration_m_s2:.4g} m/s² at x/L = "
+          f"{result.max_acceleration_x:.3f}, t = {result.t_max_acceleration_s:.3f} s")
+    print("max shear at the supports (left, right): " + ", ".join(
+        f"{v / 1e3:.1f} kN (static {s / 1e3:.1f} kN, DAF {d:.4f})" for v, s, d in zip(
+            result.max_shear_n, result.max_static_shear_n, result.daf_shear, strict=True)))
+    names = [(v + 1, name) for v, c in enumerate(case.event.crossings) for name in c.vehicle.axles]
+    for (vehicle, name), high, low, p0 in zip(names, result.max_axle_force_n,
+                                              result.min_axle_force_n, result.static_axle_load_n,
+                                              strict=True):
+        span = ("never on the span" if high is None else
+                f"{low / 1e3:.2f} to {high / 1e3:.2f} kN on the span")
+        print(f"vehicle {vehicle} axle {name}: tyre force {span} (static {p0 / 1e3:.2f} kN)")
     for loss in result.lost_contact:
         print(f"vehicle {loss.vehicle} axle {loss.axle} lost contact from t = "
               f"{loss.t_start_s:.3f} s to {loss.t_end_s:.3f} s (x = {loss.x_start_m:.2f} to "

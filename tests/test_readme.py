@@ -25,3 +25,12 @@ def test_readme_python_example_runs(code, tmp_path):
     done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr
+
+
+def test_the_readme_tables_every_json_key_with_its_unit():
+    from vbigen.runtime.results import RESULT_COLUMNS
+
+    rows = dict(re.findall(r"^\| `(\w+)` \| ([^|]*?) ?\|", (ROOT / "README.md").read_text(),
+                           re.MULTILINE))
+    for column in RESULT_COLUMNS:
+        assert rows.get(column.name, "?").strip() == column.unit, column.name

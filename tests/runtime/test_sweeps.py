@@ -78,8 +78,14 @@ def test_grid_rows_equal_simulate_of_their_case(grid):
         result = simulate(plan.runs[row["run_id"]].case)
         assert row["daf"] == result.daf and row["cop"] == result.cop
         assert row["max_moment_n_m"] == result.max_moment_n_m and row["steps"] == result.steps
-    units = json.loads(pq.read_table(folder / "w1" / "runs.parquet").schema.metadata[b"units"])
+        assert row["max_deflection_m"] == result.max_deflection_m
+        assert row["max_shear_n"] == list(result.max_shear_n)  # list<float64>, per support
+        assert row["max_axle_force_n"] == list(result.max_axle_force_n)
+    schema = pq.read_table(folder / "w1" / "runs.parquet").schema
+    units = json.loads(schema.metadata[b"units"])
     assert units["vehicles[1].speed"] == "m/s" and units["max_moment_n_m"] == "N*m"
+    assert units["max_acceleration_m_s2"] == "m/s^2" and units["daf_shear"] == "1"
+    assert str(schema.field("max_shear_n").type) == "list<item: double>"
     copy = load_sweep(folder / "w1" / "sweep.toml")  # the sweep as run, base inlined
     assert copy.plan().entries == plan.entries
 

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from processes import kill_group, start, wait_for_chunks
@@ -85,7 +86,8 @@ def test_grid_rows_equal_simulate_of_their_case(grid):
     units = json.loads(schema.metadata[b"units"])
     assert units["vehicles[1].speed"] == "m/s" and units["max_moment_n_m"] == "N*m"
     assert units["max_acceleration_m_s2"] == "m/s^2" and units["daf_shear"] == "1"
-    assert str(schema.field("max_shear_n").type) == "list<item: double>"
+    shear = schema.field("max_shear_n").type
+    assert pa.types.is_list(shear) and pa.types.is_float64(shear.value_type)
     copy = load_sweep(folder / "w1" / "sweep.toml")  # the sweep as run, base inlined
     assert copy.plan().entries == plan.entries
 

@@ -29,6 +29,18 @@ DAMPING_MODELS = ("mass", "modal", "rayleigh", "none")
 """Eq 8–9's mass-proportional 2μξω_1 (the paper), ξ in every mode, Rayleigh, undamped."""
 
 
+SUPPORT_ROUNDING = 1e-9
+"""A point within this fraction of the span of a support is on the span: positions x0 + vt +
+at²/2 round to about 1e-15 L, and an adaptive grid puts a step at the instant an axle
+reaches a support, where rounding alone would decide whether its load counts in the
+reactions, or which side of a deck-only road profile's step at the support it sees."""
+
+
+def on_span(x_m: np.ndarray, span_m: float) -> np.ndarray:
+    """Whether each axle position is on the span, 0 ≤ x ≤ L (to SUPPORT_ROUNDING)."""
+    margin = SUPPORT_ROUNDING * span_m
+    return (x_m >= -margin) & (x_m <= span_m + margin)
+
 def _sample(y, weights) -> np.ndarray:
     """w_i y[..., i] + w_{i+1} y[..., i+1] for (i, w_i, w_{i+1}) from Beam.point_weights."""
     index, w_left, w_right = weights

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..modelgen.errors import InputError, require_keys, require_number
+from .bridge import on_span
 from .limits import MAX_TABLE_POINTS, PLAUSIBLE
 
 
@@ -33,10 +34,11 @@ class Smooth:
 
 
 def _on(x: np.ndarray, extent: str, span_m: float) -> np.ndarray:
-    """Where a profile of ``extent`` "bridge" (the deck, 0 ≤ x ≤ L) or "everywhere" lies."""
+    """Where a profile of ``extent`` "bridge" (the deck, 0 ≤ x ≤ L, to rounding: ``on_span``)
+    or "everywhere" lies."""
     if extent == "everywhere":
         return np.ones_like(x, bool)
-    return (x >= 0) & (x <= span_m)
+    return on_span(x, span_m)
 
 
 @dataclass(frozen=True)

@@ -54,7 +54,7 @@ def batches(draw):
 def assert_equals_reference(batch):
     """Each case of a batch as the reference solver runs it alone."""
     for case, batched in zip(batch, simulate_batch(batch), strict=True):
-        reference = simulate(case)
+        reference = simulate(case, keep_history=True)
         assert batched.steps == reference.steps
         relative, scale = tolerance(reference.steps), abs(reference.max_moment_n_m)
         assert abs(batched.max_moment_n_m - reference.max_moment_n_m) <= relative * scale
@@ -67,8 +67,59 @@ def assert_equals_reference(batch):
             deflection = reference.midspan["deflection"]
             assert np.allclose(batched.midspan["deflection"], deflection, rtol=0,
                                atol=relative * abs(deflection).max())
-        assert [(c.vehicle, c.axle) for c in batched.lost_contact] == \
-               [(c.vehicle, c.axle) for c in reference.lost_contact]
+        assert_contact_losses_agree(case, batched, reference, relative)
+        assert_responses_agree(case, batched, reference, relative)
+
+
+def assert_contact_losses_agree(case, ours, theirs, relative):
+    """The steps at which a tyre carried nothing are the same, except where the reference's
+    force is within the stopping rules' ``relative`` error of the largest static axle load
+    from 0 (there rounding decides whether F ≤ 0)."""
+    history = theirs.history
+    names = [(v + 1, a) for v, crossing in enumerate(case.event.crossings)
+             for a in crossing.vehicle.axles]
+    index = {name: i for i, name in enumerate(names)}
+    off = {}
+    for result in (ours, theirs):
+        mask = np.zeros(history.contact_force_n.shape, bool)
+        for loss in result.lost_contact:
+            within = (history.t_s >= loss.t_start_s) & (history.t_s <= loss.t_end_s)
+            mask[within, index[(loss.vehicle, loss.axle)]] = True
+        off[id(result)] = mask
+    differ = off[id(ours)] != off[id(theirs)]
+    near_zero = np.abs(history.contact_force_n) <= relative * max(theirs.static_axle_load_n)
+    assert np.all(near_zero[differ])
+
+
+def assert_responses_agree(case, ours, theirs, relative):
+    """Deflection, acceleration, shear and axle forces (DESIGN §1.8–§1.11), to the stopping
+    rules' ``relative`` error of the loads (P the largest static axle load). Deflections are
+    proportional to the loads; an error δF ≤ relative·P in a tyre force moves a node's
+    acceleration by at most δF/(μΔx) (the step's effective mass per node is at least μΔx) and
+    a reaction by δF, and the inertia μΔx Σ ÿ of the N − 1 nodes by (N − 1) δF at most."""
+    beam, P = case.beam, max(theirs.static_axle_load_n)
+    assert abs(ours.max_deflection_m - theirs.max_deflection_m) <= \
+        relative * abs(theirs.max_deflection_m)
+    assert ours.max_static_deflection_m == pytest.approx(theirs.max_static_deflection_m,
+                                                         rel=STATIC)
+    acceleration = relative * P / (beam.mass_per_length_kg_m * beam.dx_m)
+    assert abs(ours.max_acceleration_m_s2 - theirs.max_acceleration_m_s2) <= \
+        relative * theirs.max_acceleration_m_s2 + acceleration
+    if theirs.history is not None:  # where and when: the same, or a tie within the error
+        step = int(np.searchsorted(theirs.history.t_s, ours.t_max_acceleration_s))
+        node = round(ours.max_acceleration_x * beam.elements) - 1
+        there = abs(theirs.history.acceleration_m_s2[step, node])
+        assert there >= theirs.max_acceleration_m_s2 - 2 * (
+            relative * theirs.max_acceleration_m_s2 + acceleration)
+    shear = relative * P * (len(theirs.static_axle_load_n) + beam.elements - 1)
+    assert np.allclose(ours.max_shear_n, theirs.max_shear_n, rtol=relative, atol=shear)
+    assert np.allclose(ours.max_static_shear_n, theirs.max_static_shear_n, rtol=1e-12)
+    for mine, reference in ((ours.max_axle_force_n, theirs.max_axle_force_n),
+                            (ours.min_axle_force_n, theirs.min_axle_force_n)):
+        assert [m is None for m in mine] == [r is None for r in reference]
+        assert all(abs(m - r) <= relative * P for m, r in zip(mine, reference, strict=True)
+                   if r is not None)
+    assert ours.static_axle_load_n == theirs.static_axle_load_n
 
 
 @settings(max_examples=examples(8), deadline=None, suppress_health_check=[HealthCheck.too_slow])

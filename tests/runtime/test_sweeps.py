@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from processes import kill_group, start, wait_for_chunks
@@ -78,8 +79,15 @@ def test_grid_rows_equal_simulate_of_their_case(grid):
         result = simulate(plan.runs[row["run_id"]].case)
         assert row["daf"] == result.daf and row["cop"] == result.cop
         assert row["max_moment_n_m"] == result.max_moment_n_m and row["steps"] == result.steps
-    units = json.loads(pq.read_table(folder / "w1" / "runs.parquet").schema.metadata[b"units"])
+        assert row["max_deflection_m"] == result.max_deflection_m
+        assert row["max_shear_n"] == list(result.max_shear_n)  # list<float64>, per support
+        assert row["max_axle_force_n"] == list(result.max_axle_force_n)
+    schema = pq.read_table(folder / "w1" / "runs.parquet").schema
+    units = json.loads(schema.metadata[b"units"])
     assert units["vehicles[1].speed"] == "m/s" and units["max_moment_n_m"] == "N*m"
+    assert units["max_acceleration_m_s2"] == "m/s^2" and units["daf_shear"] == "1"
+    shear = schema.field("max_shear_n").type
+    assert pa.types.is_list(shear) and pa.types.is_float64(shear.value_type)
     copy = load_sweep(folder / "w1" / "sweep.toml")  # the sweep as run, base inlined
     assert copy.plan().entries == plan.entries
 

@@ -2,7 +2,7 @@
 
 The scenarios share the beam's mesh (span, elements, stencils), the scheme and the vehicle
 models slot by slot; they may differ in beam stiffness, mass and damping, vehicle parameters,
-speeds, positions, accelerations, road profiles, uplift and Δt.
+speeds, positions, accelerations, directions of travel, road profiles, uplift and Δt.
 
 The step itself is ``batched_step.BatchStep``, laid out by the structure (the DOFs and axles of
 each vehicle slot). It uses the structure of the problem rather than dense algebra. The hinged
@@ -36,6 +36,7 @@ from . import batched_step
 from .batched_step import BatchStep
 from .case import Case
 from .coupling import CoupledSystem
+from .events import travel_to_x_m
 from .integrators import step_lengths
 from .results import Peaks, Result, assemble, midspan_unknown
 from .stepping import ConvergenceError, describe_axle
@@ -69,10 +70,12 @@ class _Stack:
     m: np.ndarray           # (B, J) modal moment factors: M field = S (m ⊙ q)
     times: np.ndarray       # (B, S + 1) each scenario's time grid, continued past its end
     steps: np.ndarray       # (B,) steps of each scenario's own grid
-    front0: np.ndarray      # (B, A) front-axle x0 of each axle's vehicle
-    speed0: np.ndarray      # (B, A)
-    accel: np.ndarray       # (B, A)
-    offset: np.ndarray      # (B, A)
+    front0: np.ndarray      # (B, A) front-axle x0 of each axle's vehicle, along its travel
+    speed0: np.ndarray      # (B, A) along its travel
+    accel: np.ndarray       # (B, A) along its travel
+    offset: np.ndarray      # (B, A) behind its vehicle's front axle, along its travel
+    sign: np.ndarray        # (B, A) dx/ds of its vehicle: +1 travelling right, −1 left
+    span: np.ndarray        # (B, 1) m
     P0: np.ndarray          # (B, A)
     kt: np.ndarray          # (B, A)
     ct: np.ndarray          # (B, A)
@@ -89,7 +92,8 @@ class _Stack:
             if f.name not in ("single", "damped", "vehicles")})
 
     def fronts_m(self, t: np.ndarray, rows=slice(None), axles=slice(None)) -> np.ndarray:
-        """The front axle's x (m) of each axle's vehicle at times t (s), broadcast against
+        """The front axle's travel coordinate s (m from its entry support, along its travel; x
+        travelling right) of each axle's vehicle at times t (s), broadcast against
         ``front0[rows, axles]``."""
         x = self.front0[rows, axles] + self.speed0[rows, axles] * t
         return x + 0.5 * self.accel[rows, axles] * t * t if self.accel.any() else x
@@ -97,7 +101,12 @@ class _Stack:
     def positions_m(self, t: np.ndarray, rows=slice(None)) -> np.ndarray:
         """Every axle's x (m) at times t (s): t (..., B, 1) for all scenarios, or (..., 1) with
         ``rows`` (...) the scenario of each time."""
-        return self.fronts_m(t, rows) - self.offset[rows]
+        return travel_to_x_m(self.fronts_m(t, rows) - self.offset[rows], self.sign[rows],
+                             self.span[rows])
+
+    def velocities_m_s(self, t: np.ndarray) -> np.ndarray:
+        """Every axle's dx/dt (m/s, signed) at times t (..., B, 1)."""
+        return self.sign * (self.speed0 + self.accel * t)
 
 
 def _take(x, rows):
@@ -194,6 +203,7 @@ def _stack(systems: list[CoupledSystem], grids: list[np.ndarray], modes: int) ->
         times=_padded(grids), steps=np.array([len(t) - 1 for t in grids]),
         front0=per_axle("x0_m"), speed0=per_axle("speed_m_s"),
         accel=per_axle("acceleration_m_s2"), offset=rows(lambda s: s.event.axle_offsets_m),
+        sign=rows(lambda s: s.event.axle_signs), span=rows(lambda s: [s.event.span_m]),
         P0=np.concatenate(loads, axis=1), kt=np.concatenate(kt, axis=1),
         ct=np.concatenate(ct, axis=1), vehicles=vehicles,
         uplift=np.array([[s.uplift] for s in systems]),
@@ -420,7 +430,7 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
         x = cur.positions_m(t)
         psi, dpsi = deck.at_points(x, slopes=st.damped)
         r, r_slope = roads(x, slope=st.damped)
-        return (psi, dpsi, cur.speed0 + cur.accel * t if st.damped else None, r, r_slope), x
+        return (psi, dpsi, cur.velocities_m_s(t) if st.damped else None, r, r_slope), x
 
     def forces_now(state, k):
         return stepper.tyre_forces(cur.P0, cur.kt, cur.ct, cur.uplift, cur.vehicles, k, state)
@@ -592,9 +602,14 @@ class _Recorder:
 
     def _first_vehicle_static(self, t: np.ndarray, live: np.ndarray) -> np.ndarray:
         """The first vehicle's largest static moment alone over each scenario's steps (B,), from
-        its envelope (``_Deck.vehicle_envelope``), one per distinct axle layout and loads."""
+        its envelope (``_Deck.vehicle_envelope``), one per distinct axle layout and loads.
+
+        The envelope is read at the front axle's travel coordinate s, whatever the direction:
+        travelling left the axles are at L − (s − offset), the mirror image of the layout at
+        s − offset, and on the uniform hinged mesh the FD static moment of a mirrored load at
+        node p is that of the load at node N − p, so the largest over the nodes is the same."""
         st, deck = self.st, self.deck
-        front = st.fronts_m(t, axles=int(np.argmax(st.single)))   # (S + 1, B)
+        front = st.fronts_m(t, axles=int(np.argmax(st.single)))   # (S + 1, B), along its travel
         front = np.where(live, front, -np.inf)              # −∞: off the bridge, moment 0
         groups: dict = {}
         for b in range(len(st.steps)):

@@ -3,11 +3,13 @@
 Tables: ``[bridge]`` (``preset`` or ``span``, ``E``, ``I``, ``mass``; ``damping_ratio``,
 ``damping``, ``elements``, ``stencil``, ``moment_stencil``, ``section_height``; keys beside a
 preset override it), ``[road]`` (see ``road.road_from_table``), one ``[[vehicles]]`` table per
-vehicle (``model``, ``speed``, ``x0``, ``acceleration``, ``params``) and ``[solver]``
-(``scheme``, ``dt`` or ``steps_per_crossing`` or the automatic rule's ``travel_per_step``,
-``adaptive_step``: apply the Δt rule to the vehicles on the bridge only, ``uplift``,
-``free_vibration``, ``method``, ``modes``: the batched solver's integrated sine modes, the
-others following statically).
+vehicle (``model``, ``speed``, ``x0``, ``acceleration``, ``direction``, ``params``; ``direction``
+"right", the default, towards larger x, or "left", entering at x = L; ``x0``, ``speed`` and
+``acceleration`` are along the vehicle's own travel, ``x0`` from its entry support) and
+``[solver]`` (``scheme``, ``dt`` or ``steps_per_crossing`` or the automatic rule's
+``travel_per_step``, ``adaptive_step``: apply the Δt rule to the vehicles on the bridge only,
+``uplift``, ``free_vibration``, ``method``, ``modes``: the batched solver's integrated sine
+modes, the others following statically).
 SI units throughout: m, Pa, m⁴, kg/m, m/s, m/s², s.
 """
 
@@ -24,7 +26,7 @@ from ..modelgen.errors import InputError, require_keys, require_number
 from ..modelgen.tomlfile import read_toml, require_table
 from .bridge import PRESETS, Beam, beam_from_preset
 from .coupling import CoupledSystem
-from .events import Crossing, Event
+from .events import Crossing, Event, travel_to_x_m
 from .integrators import (
     AUTO_STEPS_PER_PERIOD,
     AUTO_TRAVEL_PER_STEP_M,
@@ -54,7 +56,7 @@ BRIDGE_KEYS = {"span": "span_m", "E": "youngs_modulus_pa", "I": "inertia_m4",
                "mass": "mass_per_length_kg_m", "damping_ratio": "damping_ratio",
                "damping": "damping", "elements": "elements", "stencil": "stencil",
                "moment_stencil": "moment_stencil", "section_height": "section_height_m"}
-VEHICLE_KEYS = {"model", "speed", "x0", "acceleration", "params"}
+VEHICLE_KEYS = {"model", "speed", "x0", "acceleration", "direction", "params"}
 SOLVER_KEYS = {"scheme", "dt", "steps_per_crossing", "travel_per_step", "adaptive_step",
                "uplift", "free_vibration", "method", "modes", "allow_unphysical", "max_steps",
                "max_memory_gib"}
@@ -148,7 +150,8 @@ def crossing_from_table(i: int, table: object, base: Path) -> Crossing:
             model = str(base / model)
         model = load_vehicle(model, field=f"{where}.model")
     vehicle = model.with_parameters(params, f"{where}.params")
-    return Crossing(vehicle, table["speed"], table.get("x0", 0.0), table.get("acceleration", 0.0))
+    return Crossing(vehicle, table["speed"], table.get("x0", 0.0), table.get("acceleration", 0.0),
+                    table.get("direction", "right"))
 
 
 def case_from_dict(raw: object, base: Path = Path(".")) -> Case:
@@ -304,7 +307,11 @@ def adaptive_plan(beam: Beam, event: Event, rule_inputs: dict):
             crossing_times_s=[_crossing_time_s(event, crossing)],
             max_speed_m_s=max(crossing.speed_m_s, crossing.speed_at_m_s(exit_s)),
             highest_vehicle_hz=_highest_hz(crossing), **rule_inputs)
-        excited = min(event.road.level_until_m, 0.0)  # the front axle may be excited from here
+        # the front axle may be excited from travel coordinate ``excited`` on: where the road
+        # stops being level ahead of it (below x for a vehicle travelling right, above it left)
+        road = event.road
+        level_edge = road.level_until_m if crossing.sign > 0 else road.level_beyond_m
+        excited = min(travel_to_x_m(level_edge, crossing.sign, event.span_m), 0.0)
         start = (crossing.time_to_reach_m(excited) - 2 * dt) if math.isfinite(excited) else 0.0
         windows.append((start, exit_s, dt))
         rules.append(rule)

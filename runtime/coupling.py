@@ -11,7 +11,9 @@ with the tyre force of each axle (eqs 15, 34; DESIGN §5), upward-positive displ
     F_i = max(0, P0_i + kt_i Δ_i + ct_i Δ̇_i)      (no uplift; without the max when allowed)
 
 The deflection under a wheel uses the same interpolation weights φ as the load, so the coupling
-is symmetric. Rigid-contact axles without inertia (kt = ct = 0) are moving forces, F_i = P0_i.
+is symmetric. v_i = dx_i/dt is the axle's velocity along x, signed (negative for a vehicle
+travelling left): the rate at which its contact point moves. Rigid-contact axles without
+inertia (kt = ct = 0) are moving forces, F_i = P0_i.
 """
 
 from __future__ import annotations
@@ -54,8 +56,8 @@ def _stacked(attribute: str) -> cached_property:
 class AxleKinematics(NamedTuple):
     """Where the axles are at one instant and what the deck and road are like there."""
 
-    x_m: np.ndarray            # positions
-    v_m_s: np.ndarray          # speeds
+    x_m: np.ndarray            # positions x, from the left support
+    v_m_s: np.ndarray          # velocities dx/dt, signed (negative travelling left)
     weights: tuple             # (i, w_i, w_{i+1}): deflection under the wheel, load transfer
     road_m: np.ndarray         # r(x)
     road_slope: np.ndarray     # r'(x)
@@ -152,8 +154,8 @@ class CoupledSystem:
     def axles_at(self, t_s: float) -> AxleKinematics:
         x = self.event.axle_positions_m(t_s)
         road = self.event.road
-        return AxleKinematics(x, self.event.axle_speeds_m_s(t_s), self.beam.point_weights(x),
-                              road.elevation_m(x), road.slope(x),
+        return AxleKinematics(x, self.event.axle_velocities_m_s(t_s),
+                              self.beam.point_weights(x), road.elevation_m(x), road.slope(x),
                               self.beam.point_slope_weights(x))
 
     @staticmethod

@@ -24,6 +24,8 @@ class Smooth:
 
     #: r = 0 and r' = 0 for every x below this (m): a vehicle there is not excited.
     level_until_m = math.inf
+    #: r = 0 and r' = 0 for every x above this (m): the same for a vehicle travelling left.
+    level_beyond_m = -math.inf
 
     def elevation_m(self, x_m) -> np.ndarray:
         return np.zeros_like(np.asarray(x_m, float))
@@ -64,6 +66,10 @@ class Sine:
     def level_until_m(self) -> float:
         return 0.0 if self.extent == "bridge" else -math.inf
 
+    @property
+    def level_beyond_m(self) -> float:
+        return self.span_m if self.extent == "bridge" else math.inf
+
     def _on(self, x: np.ndarray) -> np.ndarray:
         return _on(x, self.extent, self.span_m)
 
@@ -95,6 +101,10 @@ class Ramp:
     def level_until_m(self) -> float:
         return self.start_m
 
+    @property
+    def level_beyond_m(self) -> float:
+        return math.inf if self.height_m else -math.inf
+
     def elevation_m(self, x_m) -> np.ndarray:
         x = np.asarray(x_m, float)
         rise = np.clip((x - self.start_m) / (self.end_m - self.start_m), 0.0, 1.0)
@@ -124,6 +134,10 @@ class Step:
     @property
     def level_until_m(self) -> float:
         return self.at_m
+
+    @property
+    def level_beyond_m(self) -> float:
+        return math.inf if self.height_m else -math.inf
 
     def elevation_m(self, x_m) -> np.ndarray:
         x = np.asarray(x_m, float)
@@ -156,6 +170,10 @@ class Table:
     @property
     def level_until_m(self) -> float:
         return self.x_m[0] if self.r_m[0] == 0 else -math.inf
+
+    @property
+    def level_beyond_m(self) -> float:
+        return self.x_m[-1] if self.r_m[-1] == 0 else math.inf
 
     def elevation_m(self, x_m) -> np.ndarray:
         return np.interp(np.asarray(x_m, float), self.x_m, self.r_m)
@@ -282,6 +300,10 @@ class Iso8608:
     @property
     def level_until_m(self) -> float:
         return 0.0 if self.extent == "bridge" else -math.inf
+
+    @property
+    def level_beyond_m(self) -> float:
+        return self.span_m if self.extent == "bridge" else math.inf
 
     @functools.cached_property
     def _grid(self) -> np.ndarray:

@@ -15,6 +15,7 @@ from ...modelgen.errors import InputError
 from ...modelgen.stencils import MOMENT_STENCILS
 from ..case import Case
 from ..coupling import CoupledSystem
+from ..events import travel_to_x_m
 from ..integrators import time_axis
 from ..road import Ramp, Sine, Smooth, Step, Table
 from .variation import Varied, case_at, motion
@@ -170,6 +171,7 @@ class SmoothObjective:
         W = system.wheel_map
         axle_vehicle = event.axle_vehicle
         accelerations = np.array([event.crossings[i].acceleration_m_s2 for i in axle_vehicle])
+        signs = casadi.DM(event.axle_signs)  # dx/ds of each axle's vehicle
         width = dx / 4
         contact_width = CONTACT_SMOOTHING * float(P0.max(initial=1.0))
 
@@ -224,14 +226,15 @@ class SmoothObjective:
             return (dt, h, e, inv_e, casadi.reshape(a_inv, nd, nd),
                     casadi.reshape(flex_v, A, A), casadi.reshape(transfer, nd, A))
 
-        # where the axles are: time t = (n + θ)Δt of step n (n = −θ: t = 0)
+        # where the axles are: time t = (n + θ)Δt of step n (n = −θ: t = 0); x0, v and a along
+        # each vehicle's travel, x and the velocity dx/dt along the span
         n_x = casadi.SX.sym("n")
         t_x = (n_x + wilson) * dt_x
-        x_x = x0_x + v_x * t_x + 0.5 * accelerations * t_x * t_x
+        x_x = travel_to_x_m(x0_x + v_x * t_x + 0.5 * accelerations * t_x * t_x, signs, span)
         on_x = _smooth_step(x_x, width) * _smooth_step(span - x_x, width)
         r_x, r_slope_x = _road_expression(event.road, x_x, span, width)
-        kinematics = casadi.Function("kinematics", [n_x, Px],
-                                     [x_x, v_x + accelerations * t_x, on_x, r_x, r_slope_x])
+        kinematics = casadi.Function("kinematics", [n_x, Px], [
+            x_x, signs * (v_x + accelerations * t_x), on_x, r_x, r_slope_x])
 
         # vehicles and tyre forces at t_{n+θ}
         deck, deck_slope = sx("deck", (A, A), (A, A))
@@ -274,7 +277,7 @@ class SmoothObjective:
             # static sagging moment at t_{n+1}: the continuous beam's influence line
             # M(x, a) = min(x, a)(L − max(x, a))/L under each static axle load, every node
             t1 = (n_x + 1) * dt_x
-            x1 = x0_x + v_x * t1 + 0.5 * accelerations * t1 * t1
+            x1 = travel_to_x_m(x0_x + v_x * t1 + 0.5 * accelerations * t1 * t1, signs, span)
             a_row = casadi.repmat(x1.T, n_unknowns, 1)
             nodes = casadi.repmat(casadi.DM(beam.node_positions_m), 1, A)
             on1 = _smooth_step(a_row, width) * _smooth_step(span - a_row, width)

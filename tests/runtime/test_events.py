@@ -12,4 +12,4 @@ def test_arrival_time_solves_the_motion(acceleration):
     there, and a case's steps per crossing gave Δt = 0)."""
     crossing = Crossing(load_vehicle("sprung-mass"), 10.0, -5.0, acceleration)
     t = crossing.time_to_reach_m(15.0)
-    assert crossing.front_position_m(t) == pytest.approx(15.0, rel=1e-14)
+    assert crossing.front_travel_m(t) == pytest.approx(15.0, rel=1e-14)

@@ -3,8 +3,9 @@
 A batch's scenarios share a structure (``meshes``: span, E, mesh and stencils; the vehicle
 models slot by slot; the scheme) and differ in everything else (``cases``): the bridge's
 stiffness, mass and damping, the road, each vehicle's parameters (tyre dampers on and off),
-speed (1–60 m/s where the step rules allow), start and acceleration, and the time grid (fixed
-or adaptive, steps per crossing, free vibration). Every draw passes the case validation
+speed (1–60 m/s where the step rules allow), start, acceleration and direction of travel (so
+that vehicles meet and overtake, and a batch mixes directions), and the time grid (fixed or
+adaptive, steps per crossing, free vibration). Every draw passes the case validation
 (``runtime/case.py``): enough steps per crossing for the step rules of ``choose_time_step``,
 only unconditionally stable schemes; and it stays where the reference solver's trial and error
 converges (STEPS_PER_PERIOD)."""
@@ -105,11 +106,12 @@ def meshes(draw, stencils=(5, 7)) -> dict:
 
 @st.composite
 def vehicles(draw, models: tuple[str, ...], span: float) -> list[dict]:
-    """The vehicles of a case, each starting between a span before the bridge and its middle,
-    at up to 60 m/s and at least 1 m/s or the speed at which its crossing takes CROSSING_STEPS
-    of the grid's (STEPS_PER_PERIOD of the stiffest vehicle's highest mode); a quarter of them
-    brake or speed up (braking only as hard as still lets them cross, and at most the plausible
-    1 g of ``runtime/limits.py``)."""
+    """The vehicles of a case, each travelling right or left and starting between a span
+    before the bridge and its middle (along its travel, from its entry support), at up to 60 m/s
+    and at least 1 m/s or the speed at which its crossing takes CROSSING_STEPS of the grid's
+    (STEPS_PER_PERIOD of the stiffest vehicle's highest mode); a quarter of them brake or speed
+    up (braking only as hard as still lets them cross, and at most the plausible 1 g of
+    ``runtime/limits.py``)."""
     tables = [{"model": model, "params": draw(vehicle_params(model))} for model in models]
     loaded = [load_vehicle(table["model"], table["params"]) for table in tables]
     highest_hz = highest_mode_hz(loaded)
@@ -117,6 +119,7 @@ def vehicles(draw, models: tuple[str, ...], span: float) -> list[dict]:
         path = span + vehicle.length_m  # the front axle's travel while the vehicle is on
         slowest = max(1.0, path * STEPS_PER_PERIOD * highest_hz / CROSSING_STEPS)
         table["speed"], table["x0"] = draw(floats(slowest, 60.0)), draw(floats(-span, span / 2))
+        table["direction"] = draw(st.sampled_from(["right", "left"]))
         if draw(st.integers(0, 3)) == 0:
             stop = table["speed"] ** 2 / (2 * (path - table["x0"]))  # a = −stop: v = 0 at exit
             table["acceleration"] = draw(floats(-min(0.9 * stop, 9.0), 2.0))

@@ -14,8 +14,10 @@ import pytest
 from vbigen.modelgen.errors import InputError
 from vbigen.runtime.batched import simulate_batch
 from vbigen.runtime.case import adaptive_plan, case_from_dict, step_rule
+from vbigen.runtime.critical.objective import SmoothObjective
+from vbigen.runtime.critical.variation import Varied
 from vbigen.runtime.events import travel_to_x_m
-from vbigen.runtime.simulate import simulate, structure_key
+from vbigen.runtime.simulate import as_case, simulate, structure_key
 from vbigen.runtime.sweeps.chunking import chunks
 from vbigen.runtime.sweeps.engine import validate
 from vbigen.runtime.sweeps.sweepfile import parse_sweep
@@ -232,3 +234,36 @@ def test_a_sweep_over_the_direction_runs_in_one_batch(tmp_path):
         assert result.summary() == simulate_batch([c])[0].summary()
     assert len({r.max_moment_n_m for r in together}) == 4
     assert all(math.isfinite(r.daf) for r in together)
+
+
+@pytest.mark.parametrize("congestion", [False, True])
+def test_the_critical_speed_objective_of_vehicles_travelling_left(congestion):
+    """The smooth objective of the critical-speed search (its own kinematics in CasADi: x by the
+    same map, the signed velocity in the tyre dampers' rate) is the same for the mirrored
+    event on a smooth road, value and gradient: the FD shapes of one vehicle whose speed is
+    varied, and the continuous shapes of a follower's speed and spacing. Tolerance MIRROR on
+    the value; the gradient, a difference of such values through the log-sum-exp, to 1e-7."""
+    def raw(direction):
+        vehicles = [{"model": "sprung-mass", "speed": 25.0, "direction": direction,
+                     "params": {"damping": 2e4}}]
+        if congestion:
+            vehicles = [{**vehicles[0], "speed": 10.0, "x0": 0.0},
+                        {**vehicles[0], "speed": 20.0, "x0": -20.0}]
+        return {"bridge": {"preset": "paper-15", "elements": 24}, "vehicles": vehicles,
+                "solver": {"scheme": "wilson", "steps_per_crossing": 200}}
+
+    if congestion:
+        varied = (Varied("speed", 1, 15.0, 30.0), Varied("spacing", 1, 15.0, 25.0))
+        theta = np.array([21.3, 19.7])
+    else:
+        varied, theta = (Varied("speed", 0, 20.0, 30.0),), np.array([24.3])
+    values = []
+    for direction in ("right", "left"):
+        smooth = SmoothObjective(as_case(raw(direction)), varied, theta, "daf", np.arange(23),
+                                 1e6)
+        assert smooth.exact_shapes is not congestion
+        values.append(smooth(theta, smooth.stages[-1].sharpness))
+    (right, right_gradient), (left, left_gradient) = values
+    assert left == pytest.approx(right, rel=MIRROR)
+    assert np.allclose(left_gradient, right_gradient, rtol=1e-7, atol=0)
+    assert np.all(np.abs(right_gradient) > 0)

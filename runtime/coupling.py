@@ -21,7 +21,8 @@ moving force, F_i = P0_i (eq 3); with its mass m_i it adds the deck's accelerati
 never leaves the deck (its contact is bilateral; an F_i ≤ 0 is reported as a contact loss).
 The deflection under a wheel uses the same interpolation weights φ as the load, so the coupling
 is symmetric; y_b' is the element's slope and y_b'' the moment stencil's curvature D2 y/Δx²,
-interpolated like y.
+interpolated like y. v_i = dx_i/dt is the axle's velocity along x, signed (negative for a
+vehicle travelling left): the rate at which its contact point moves.
 """
 
 from __future__ import annotations
@@ -63,8 +64,8 @@ def _stacked(attribute: str) -> cached_property:
 class AxleKinematics(NamedTuple):
     """Where the axles are at one instant and what the deck and road are like there."""
 
-    x_m: np.ndarray            # positions
-    v_m_s: np.ndarray          # speeds
+    x_m: np.ndarray            # positions x, from the left support
+    v_m_s: np.ndarray          # velocities dx/dt, signed (negative travelling left)
     weights: tuple             # (i, w_i, w_{i+1}): deflection under the wheel, load transfer
     road_m: np.ndarray         # r(x)
     road_slope: np.ndarray     # r'(x)
@@ -162,8 +163,8 @@ class CoupledSystem:
     def axles_at(self, t_s: float) -> AxleKinematics:
         x = self.event.axle_positions_m(t_s)
         road = self.event.road
-        return AxleKinematics(x, self.event.axle_speeds_m_s(t_s), self.beam.point_weights(x),
-                              road.elevation_m(x), road.slope(x),
+        return AxleKinematics(x, self.event.axle_velocities_m_s(t_s),
+                              self.beam.point_weights(x), road.elevation_m(x), road.slope(x),
                               self.beam.point_slope_weights(x),
                               self.event.axle_accelerations_m_s2(t_s))
 

@@ -182,3 +182,21 @@ def test_the_critical_speed_search_refuses_moving_masses():
 
     with pytest.raises(InputError, match=r"vehicles\[1\]\.model"):
         critical_speed(mass_case("moving-mass", 5e4, 30.0), 1, 20.0, 30.0)
+
+
+@pytest.mark.parametrize("method", ["reference", "newton", "batched"])
+def test_a_left_going_accelerating_mass_is_the_mirror_image(method):
+    """A convective mass braking from the right support gives the mirror image of the same
+    mass from the left: its velocity and acceleration change sign, the terms 2vẏ' and v̇y'
+    with them (y' changes sign in the mirror), v²y'' not. The tolerance: x = L − s rounds to
+    ulp(L), which moves the weights by about 1e-14 and the moments by far less than 1e-9."""
+    results = {}
+    for direction in ("right", "left"):
+        raw = mass_case("moving-mass-convective", 80000.0, 25.0, method=method,
+                        solver={"scheme": "newmark", "steps_per_crossing": 600})
+        raw["vehicles"][0].update(x0=-3.0, acceleration=-4.0, direction=direction)
+        results[direction] = simulate(raw)
+    right, left = results["right"], results["left"]
+    assert left.daf == pytest.approx(right.daf, rel=1e-9)
+    assert left.cop == pytest.approx(1 - right.cop, abs=1e-12)
+    assert left.t_max_s == right.t_max_s

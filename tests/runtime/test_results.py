@@ -127,3 +127,34 @@ def test_every_key_has_a_unit_and_tuples_are_lists():
         if column.kind == "list<float64>":
             assert isinstance(summary[column.name], list)
     assert len(summary["max_shear_n"]) == 2 and len(summary["daf_shear"]) == 2
+
+
+def test_an_axle_at_a_support_is_on_the_span_in_every_solver():
+    """An adaptive grid steps at the instant an axle leaves the bridge, where x = L to
+    rounding; the deck-only sine steps back to 0 at L. Both solvers count that instant on the
+    span (``bridge.on_span``), so they see the same road and record the same force there (a
+    batch Hypothesis found: the reference and batched solvers once saw opposite sides of the
+    step and differed by 45 kN in that recorded force and its contact loss)."""
+    from vbigen.runtime.bridge import SUPPORT_ROUNDING, on_span
+
+    L = 14.646653084379544
+    assert on_span(np.array([L * (1 + 1e-15), -1e-15]), L).all()
+    assert not on_span(np.array([L * (1 + 10 * SUPPORT_ROUNDING), -10 * SUPPORT_ROUNDING * L]),
+                       L).any()
+    raw = {"bridge": {"span": L, "E": 3.5e10, "elements": 39, "I": 0.3, "mass": 13389.26,
+                      "damping": "mass", "damping_ratio": 0.0385},
+           "road": {"profile": "sine", "amplitude": 0.01876, "wavelength": 1.5,
+                    "extent": "bridge"},
+           "vehicles": [{"model": "sprung-mass", "speed": 1.0, "x0": 0.0,
+                         "params": {"mass": 2905.6, "stiffness": 750000.0}},
+                        {"model": "sprung-mass", "speed": 1.9, "x0": -8.326313875625548,
+                         "acceleration": 1.3548433193574143,
+                         "params": {"mass": 7963.0, "stiffness": 2409555.3}}],
+           "solver": {"scheme": "newmark", "uplift": False, "adaptive_step": True,
+                      "steps_per_crossing": 328}}
+    results = [simulate({**raw, "solver": {**raw["solver"], "method": method}})
+               for method in ("reference", "batched")]
+    reference, batched = ([(c.vehicle, c.axle, c.t_start_s, c.t_end_s) for c in r.lost_contact]
+                          for r in results)
+    assert batched == reference
+    assert np.allclose(results[1].min_axle_force_n, results[0].min_axle_force_n, rtol=1e-6)

@@ -211,12 +211,12 @@ class Beam:
 
     def element_at(self, x_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Left node n (0..N-1) of the element holding each x, ξ = (x - x_n)/Δx, and whether
-        x is on [0, L] (off the span n = 0 and ξ = 0)."""
+        x is on [0, L] (to rounding, ``on_span``; off the span n = 0 and ξ = 0)."""
         x = np.asarray(x_m, float)
-        on_span = (x >= 0) & (x <= self.span_m)
-        scaled = np.where(on_span, x, 0.0) / self.dx_m
+        inside = on_span(x, self.span_m)
+        scaled = np.where(inside, np.clip(x, 0.0, self.span_m), 0.0) / self.dx_m
         node = np.clip(np.floor(scaled), 0, self.elements - 1).astype(int)
-        return node, scaled - node, on_span
+        return node, scaled - node, inside
 
     def _on_unknowns(self, node, w_node, w_next) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Weights on nodes n, n+1 as weights on unknowns i, i+1, dropping the supports."""

@@ -158,3 +158,27 @@ def test_an_axle_at_a_support_is_on_the_span_in_every_solver():
                           for r in results)
     assert batched == reference
     assert np.allclose(results[1].min_axle_force_n, results[0].min_axle_force_n, rtol=1e-6)
+
+
+def test_a_damped_tyre_entering_at_a_grid_step_sees_the_same_deck_slope():
+    """At the instant an axle reaches a support (x = 0 to rounding) the tyre damper's rate
+    ct·v·y_b' jumps from the road's to the deck's slope; with ``on_span`` in the deck's
+    interpolation too, the reference and batched solvers take the same side (a batch
+    Hypothesis found them 36 N apart in the largest tyre force)."""
+    raw = {"bridge": {"span": 16.56810039542811, "E": 3.5e10, "I": 1 / 3, "mass": 12000.0,
+                      "damping_ratio": 0.0, "elements": 20},
+           "road": {"profile": "smooth"},
+           "vehicles": [{"model": "sprung-mass", "speed": 29.94367998986258,
+                         "x0": -4.757679820084636, "acceleration": -5.140511101506322,
+                         "params": {"mass": 2000.0, "stiffness": 500000.0,
+                                    "damping": 3162.2776601683795}},
+                        {"model": "moving-mass-convective", "speed": 10.0, "x0": -6.0,
+                         "params": {"mass": 106800.47246994144}}],
+           "solver": {"scheme": "newmark", "uplift": False, "adaptive_step": True,
+                      "steps_per_crossing": 60}}
+    reference, batched = (simulate({**raw, "solver": {**raw["solver"], "method": method}})
+                          for method in ("reference", "batched"))
+    # the stopping rules' error after ~130 steps is below 1e-6 of the largest load
+    tolerance = 1e-6 * max(reference.static_axle_load_n)
+    assert np.allclose(batched.max_axle_force_n, reference.max_axle_force_n, rtol=0,
+                       atol=tolerance)

@@ -34,12 +34,11 @@ from ..modelgen.errors import InputError
 from ..modelgen.stencils import BEAM_STENCILS, MOMENT_STENCILS
 from . import batched_step
 from .batched_step import BatchStep
-from .bridge import on_span
 from .case import Case
 from .coupling import CoupledSystem
 from .events import travel_to_x_m
 from .integrators import step_lengths
-from .results import Peaks, Result, assemble, midspan_unknown
+from .results import Peaks, Result, assemble, lever_reactions, midspan_unknown
 from .stepping import ConvergenceError, describe_axle
 
 
@@ -482,9 +481,14 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
         r, r_slope = roads(x, slope=st.rates)
         return (psi, dpsi, cur.velocities_m_s(t) if st.rates else None, r, r_slope), x
 
+    def travel_accelerations(stack):  # d²x/dt² of the axles, which only moving masses read
+        return stack.sign * stack.accel if stack.masses is not None else None
+
+    travel = travel_accelerations(cur)
+
     def forces_now(state, k):
         return stepper.axle_forces(cur.P0, cur.kt, cur.ct, cur.uplift, cur.vehicles, k, state,
-                                   cur.mass, cur.sign * cur.accel)
+                                   cur.mass, travel)
 
     def at(chunk, j):
         return tuple(None if part is None else part[j] for part in chunk)
@@ -492,7 +496,7 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
     k0 = at(kinematics(st.times[None, :, :1])[0], 0)
     state, forces = stepper.initial_state(beam.dx_m, st.mu, st.P0, st.kt, st.ct, st.uplift,
-                                          st.vehicles, k0, st.mass, st.sign * st.accel)
+                                          st.vehicles, k0, st.mass, travel)
     steps = int(st.steps.max())
     record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan,
                        np.array([s.beam.flexural_rigidity_n_m2 for s in systems]))
@@ -504,6 +508,7 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
         if done.sum() >= max(1, len(alive) * COMPACT_FRACTION):  # leave the finished out
             keep = np.flatnonzero(~done)
             alive, cur = alive[keep], cur.rows(keep)
+            travel = travel_accelerations(cur)
             roads = _Roads([systems[b] for b in alive])
             dts, dt, prepared, state, forces = _take((dts, dt, prepared, state, forces), keep)
             record.running(alive)
@@ -521,7 +526,7 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
             k = at(ahead, j)
             state, forces, iterations = stepper.step(prepared, state, k, cur.P0, cur.kt,
                                                      cur.ct, beam.dx_m, cur.uplift, forces > 0,
-                                                     cur.mass, cur.sign * cur.accel)
+                                                     cur.mass, travel)
             if iterations.max() > batched_step.MAX_ACTIVE_SET_ITERATIONS:
                 b = int(np.argmax(iterations))
                 axle = int(np.argmax(forces[b] <= 0))
@@ -536,6 +541,12 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
             record(step, state[0], forces, k, iterations)
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
+
+
+def _row_maximum(field: np.ndarray):
+    """Each row's largest value and its column (node): (rows, n) → (rows,), (rows,)."""
+    node = np.argmax(field, axis=1)
+    return field[np.arange(len(field)), node], node
 
 
 ROWS = 2048
@@ -717,22 +728,19 @@ class _Recorder:
         i, wl, wr = self.beam.point_weights(x)
         field = (deck.static_deflection(deck.nodal_forces(i, wl, wr, forces))
                  / self.rigidity[b][:, None] - deck.modal_field(dynamic))
-        node = np.argmax(field, axis=1)
-        return field[np.arange(len(s)), node], node
+        return _row_maximum(field)
 
     def _static_deflection_at(self, s, b):
         """The static loads' downward deflection maximum and node at steps s of scenarios b."""
         i, wl, wr = self.beam.point_weights(self._positions(s, b))
         field = self.deck.static_deflection(self.deck.nodal_forces(i, wl, wr, self.st.P0[b])) \
             / self.rigidity[b][:, None]
-        node = np.argmax(field, axis=1)
-        return field[np.arange(len(s)), node], node
+        return _row_maximum(field)
 
     def _acceleration_at(self, s, b):
         """The largest |Σ_j≤J S_j q̈_j| over the nodes and its node at steps s of scenarios b."""
         field = np.abs(self.deck.modal_field(self.acceleration[s, b]))
-        node = np.argmax(field, axis=1)
-        return field[np.arange(len(s)), node], node
+        return _row_maximum(field)
 
     def responses(self, t: np.ndarray, live: np.ndarray) -> dict:
         """Per scenario (B,): the largest downward deflection and the static loads', the
@@ -756,18 +764,12 @@ class _Recorder:
                              + deck.dynamic_bound(self.modal[rows] / st.m))
             static[rows] = deck.deflection_bound(i, wl, wr, loads) / self.rigidity
             moving[rows] = deck.dynamic_bound(self.acceleration[rows])
-            span = on_span(x, deck.span)
             inertia = (st.mu * deck.dx)[None] * np.einsum("sbj,jk->sbk",
                                                           self.acceleration[rows],
                                                           deck.reaction_shapes)
             ok = live[rows][..., None]
-            for k, (f, extra) in enumerate(((forces, inertia), (loads, None))):
-                f = np.where(span, f, 0.0)
-                right = np.sum(f * x, axis=-1) / deck.span
-                reactions = np.stack([np.sum(f, axis=-1) - right, right], axis=-1)
-                if extra is not None:
-                    reactions = reactions + extra
-                out = shear if k == 0 else static_shear
+            for out, reactions in ((shear, lever_reactions(x, forces, deck.span) + inertia),
+                                   (static_shear, lever_reactions(x, loads, deck.span))):
                 np.maximum(out, np.where(ok, np.abs(reactions), 0.0).max(axis=0), out=out)
         dead = ~live
         dynamic[dead], static[dead], moving[dead] = -np.inf, -np.inf, -np.inf
@@ -818,8 +820,7 @@ class _Recorder:
             i, wl, wr = self.beam.point_weights(self._positions(ss, bb))
             field = deck.modal_field(self.modal[ss, bb]) + deck.static_moment(
                 deck.nodal_forces(i, wl, wr, self.forces[ss, bb]))
-            peak_node = np.argmax(field, axis=1)
-            found.append((ss, bb, field[np.arange(len(ss)), peak_node], peak_node))
+            found.append((ss, bb, *_row_maximum(field)))
         if found:
             ss, bb, peak, peak_node = (np.concatenate(p) for p in zip(*found, strict=True))
             value, node_at, t_at = self._first_largest(ss, bb, peak, peak_node, t, len(columns))
@@ -835,8 +836,8 @@ class _Recorder:
                 "t": t[:n, b], "deflection": self.deflection[:n, b], "moment": mid[:n, b, 0],
                 "static_moment": mid[:n, b, 1]}
             out.append(Peaks(float(best[b]), int(node[b]), float(t_max[b]), float(static[b]),
-                             float(single[b]), t[:n, b], self.forces[:n, b] <= 0.0,
-                             self.iterations[:n, b], midspan, float(more["deflection"][b]),
+                             float(single[b]), t[:n, b], self.iterations[:n, b], midspan,
+                             float(more["deflection"][b]),
                              float(more["static_deflection"][b]),
                              float(more["acceleration"][b]), int(more["acceleration_node"][b]),
                              float(more["t_acceleration"][b]), tuple(more["shear"][b]),

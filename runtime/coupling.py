@@ -235,4 +235,9 @@ class CoupledSystem:
     def static_moment_influence(self) -> np.ndarray:
         """Sagging moment at every interior node per unit nodal load: D2·K_b⁻¹ (m)."""
         return self.beam.moment_matrix() @ scipy.linalg.cho_solve(
-            scipy.linalg.cho_factor(self.beam_stiffness), np.eye(self.beam.elements - 1))
+            self.stiffness_factor, np.eye(self.beam.elements - 1))
+
+    @cached_property
+    def stiffness_factor(self):
+        """The Cholesky factor of K_b, for the static responses (eq 1, K y = f)."""
+        return scipy.linalg.cho_factor(self.beam_stiffness)

@@ -155,15 +155,11 @@ def step_parameters(system: CoupledSystem, predictors, kinematics: AxleKinematic
     Φ and Φ' (column-major)."""
     nb, nd, na = system.beam.elements - 1, system.n_dofs, system.n_axles
     offset = 2 * nb + 2 * nd + 4 * na
-    p = np.zeros(offset + 2 * nb * na) if out is None else out
-    p[:] = 0.0
+    p = np.empty(offset + 2 * nb * na) if out is None else out
     p[:offset] = np.concatenate([*predictors, kinematics.road_m, kinematics.road_slope,
                                  kinematics.v_m_s, kinematics.a_m_s2])
-    columns = offset + nb * np.arange(na)
-    for index, w_left, w_right in (kinematics.weights, kinematics.slope_weights):
-        np.add.at(p, columns + index, w_left)
-        np.add.at(p, columns + index + 1, w_right)
-        columns = columns + nb * na
+    p[offset:offset + nb * na] = system.columns(kinematics.weights).ravel(order="F")
+    p[offset + nb * na:] = system.columns(kinematics.slope_weights).ravel(order="F")
     return p
 
 

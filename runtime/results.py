@@ -180,10 +180,15 @@ def static_moment_fields(system: CoupledSystem, t_s: np.ndarray, mask=None) -> n
 def static_deflection_fields(system: CoupledSystem, t_s: np.ndarray) -> np.ndarray:
     """Quasi-static downward deflections (n_t, N-1), m, of the static axle loads at the times
     t: K⁻¹ applied to their nodal loads (DESIGN §1.8)."""
-    factor = scipy.linalg.cho_factor(system.beam_stiffness)
-    return -scipy.linalg.cho_solve(factor, static_nodal_loads(system, t_s).T).T
+    return -scipy.linalg.cho_solve(system.stiffness_factor, static_nodal_loads(system, t_s).T).T
 
 
+def lever_reactions(x_m: np.ndarray, forces_n: np.ndarray, span_m: float) -> np.ndarray:
+    """(..., 2) reactions (N, upward) at the left and right supports of point forces F_a
+    (..., A) pressing down at x_a, those on the span only: Σ F_a (L − x_a)/L and Σ F_a x_a/L."""
+    loads = np.where(on_span(x_m, span_m), forces_n, 0.0)
+    right = np.sum(loads * x_m, axis=-1) / span_m
+    return np.stack([np.sum(loads, axis=-1) - right, right], axis=-1)
 
 
 def support_reactions(system: CoupledSystem, t_s: np.ndarray, forces_n: np.ndarray,
@@ -200,16 +205,12 @@ def support_reactions(system: CoupledSystem, t_s: np.ndarray, forces_n: np.ndarr
     K y) and load no support; the supports balance the external loads and the inertia.
     """
     beam = system.beam
-    x = system.event.axle_positions_m(t_s)
-    loads = np.where(on_span(x, beam.span_m), forces_n, 0.0)
-    right = np.sum(loads * x, axis=-1) / beam.span_m
-    left = np.sum(loads, axis=-1) - right
-    if acceleration_m_s2 is not None:
-        share = beam.node_positions_m / beam.span_m
-        inertia = beam.mass_per_length_kg_m * beam.dx_m * acceleration_m_s2
-        left = left + inertia @ (1.0 - share)
-        right = right + inertia @ share
-    return np.stack([left, right], axis=-1)
+    reactions = lever_reactions(system.event.axle_positions_m(t_s), forces_n, beam.span_m)
+    if acceleration_m_s2 is None:
+        return reactions
+    share = beam.node_positions_m / beam.span_m
+    inertia = beam.mass_per_length_kg_m * beam.dx_m * acceleration_m_s2
+    return reactions + np.stack([inertia @ (1.0 - share), inertia @ share], axis=-1)
 
 
 def axle_force_extremes(system: CoupledSystem, t_s: np.ndarray, forces_n: np.ndarray):
@@ -234,7 +235,6 @@ class Peaks:
     max_static_moment_n_m: float
     max_static_moment_single_n_m: float
     t_s: np.ndarray
-    contact_off: np.ndarray        # (n_t, n_axles) tyre force ≤ 0
     iterations: np.ndarray         # (n_t,)
     midspan: dict
     max_deflection_m: float        # downward
@@ -264,7 +264,7 @@ def assemble(system: CoupledSystem, peaks: Peaks, *, dt_rule: str, solver: str,
         max_static_moment_single_n_m=peaks.max_static_moment_single_n_m,
         max_stress_pa=(float(beam.extreme_fibre_stress_pa(peaks.max_moment_n_m))
                        if beam.section_height_m else None),
-        lost_contact=contact_losses(system, peaks.t_s, peaks.contact_off),
+        lost_contact=contact_losses(system, peaks.t_s, peaks.contact_force_n <= 0.0),
         steps=len(peaks.t_s) - 1, dt_s=system.dt_s, dt_rule=dt_rule,
         iterations_max=int(peaks.iterations.max()),
         iterations_total=int(peaks.iterations.sum()), solver=solver,
@@ -308,9 +308,8 @@ def evaluate(system: CoupledSystem, history: History, *, dt_rule: str, solver: s
     static_shear = support_reactions(system, t, np.broadcast_to(system.static_loads,
                                                                 forces.shape)).max(axis=0)
     peaks = Peaks(float(moments[step, node]), int(node), float(t[step]),
-                  float(static.max()), float(static_single.max()), t,
-                  forces <= 0.0, history.iterations, midspan,
-                  float(-history.deflection_m.min()), float(static_deflection.max()),
+                  float(static.max()), float(static_single.max()), t, history.iterations,
+                  midspan, float(-history.deflection_m.min()), float(static_deflection.max()),
                   float(abs(acceleration[a_step, a_node])), int(a_node), float(t[a_step]),
                   tuple(shear), tuple(static_shear), forces)
     if not keep_history:

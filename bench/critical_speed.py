@@ -1,31 +1,34 @@
-"""The critical-speed optimiser against sweeps: CIS, DAF, simulations and wall time.
+"""The critical-speed optimiser against sweeps: CIS, objective, simulations and wall time.
 
     python bench/critical_speed.py [--full] [--only smooth,sine,congestion]
 
-Cases: the paper truck alone on ``paper-15``, smooth road and the paper's sinusoid, its speed
-over 30–60 m/s (objective ``daf``); and ``examples/congestion-15m.toml`` with the follower's
-(vehicle 2) speed over 15–35 m/s (objective ``daf_single``, Table 4's normalisation). For each:
-the optimiser (``critical_speed``), the 0.5 m/s sweep of the paper's grid and a 0.1 m/s sweep,
-both through the batched runtime (``simulate_many``), which agrees with ``simulate`` to 1e-8.
-The fine sweep covers ±1.5 m/s around the optimiser's CIS and ±1 m/s around the 0.5 m/s
-sweep's best unless ``--full`` asks for the whole range (minutes per case on two cores).
+Cases: the paper truck alone on ``paper-15`` (Newmark, 4000 steps per crossing), smooth road
+and the paper's sinusoid, its speed over 30–60 m/s (objective ``daf``); and
+``examples/congestion-15m.toml`` with the follower's (vehicle 2) speed over 15–35 m/s
+(objective ``daf_single``, Table 4's normalisation). For each, in one run: the optimiser
+(``critical_speed``, on every core), the 0.5 m/s sweep of the paper's grid and a 0.1 m/s
+sweep, both in one process through the batched runtime with every mode (``simulate_many``),
+the reference solver's discrete model. The fine sweep covers ±1.5 m/s around the optimiser's
+CIS and ±1 m/s around the 0.5 m/s sweep's best unless ``--full`` asks for the whole range.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 from vbigen.runtime.critical.speed import critical_speed
-from vbigen.runtime.critical.variation import Varied, case_at
+from vbigen.runtime.critical.variation import Varied, case_at, exact_case
+from vbigen.runtime.critical.workers import available_cores
 from vbigen.runtime.simulate import as_case, simulate_many
 
 ROOT = Path(__file__).resolve().parents[1]
 TRUCK = {"bridge": {"preset": "paper-15"}, "vehicles": [{"model": "paper-truck", "speed": 45.0}],
-         "solver": {"scheme": "wilson"}}
+         "solver": {"scheme": "newmark", "steps_per_crossing": 4000}}
 SINE = {"profile": "sine", "amplitude": 0.01, "wavelength": 5.0, "extent": "bridge"}
 CASES = {
     "smooth": ("paper-15 smooth, truck", {**TRUCK, "road": {"profile": "smooth"}}, 1,
@@ -50,7 +53,7 @@ class Row:
 def run_sweep(case, vehicle: int, speeds, objective: str, method: str, note: str = "") -> Row:
     varied = (Varied("speed", vehicle - 1, float(speeds[0]), float(speeds[-1])),)
     start = time.perf_counter()
-    results = simulate_many([case_at(case, varied, [v]) for v in speeds])
+    results = simulate_many([case_at(exact_case(case), varied, [v]) for v in speeds])
     wall = time.perf_counter() - start
     values = np.array([getattr(r, objective) for r in results])
     best = int(np.argmax(values))
@@ -64,6 +67,7 @@ def grid(low: float, high: float, step: float) -> np.ndarray:
 def bench(key: str, full: bool) -> list[Row]:
     label, raw, vehicle, (low, high), objective = CASES[key]
     case = as_case(raw)
+    load = os.getloadavg()[0]  # what else runs here: the sweeps take one core, the search all
     found = critical_speed(case, vehicle, low, high, objective)
     rows = [Row("optimiser", found.cis, found.objective, found.simulations,
                 found.gradient_evaluations, found.wall_s,
@@ -82,7 +86,8 @@ def bench(key: str, full: bool) -> list[Row]:
         note = ("around the optimiser's CIS (±1.5) and the 0.5 m/s best (±1): "
                 f"{fine.size} of the range's {round((high - low) / 0.1) + 1} speeds")
     rows.append(run_sweep(case, vehicle, fine, objective, "0.1 m/s sweep", note))
-    print(f"\n{label}, vehicle {vehicle}, {low:g}-{high:g} m/s, objective {objective}")
+    print(f"\n{label}, vehicle {vehicle}, {low:g}-{high:g} m/s, objective {objective} (load "
+          f"average {load:.2f} on {available_cores()} cores before the run)")
     print(f"{'method':<15} {'CIS (m/s)':>10} {objective:>11} {'sims':>5} {'grads':>6} "
           f"{'wall (s)':>9}  note")
     for r in rows:

@@ -3,8 +3,9 @@
     python examples/critical_speed.py
 
 A coarse batched sweep of 30–60 m/s brackets the resonance peaks of the DAF, a CasADi
-derivative refines each, and the best is checked by a full simulation (README, "Critical
-speed"). Prints the CIS, its DAF and COP, every local maximum and what the search cost.
+derivative refines each, and each refined speed is checked by an exact run (the batched runtime
+with every mode), all on every core (README, "Critical speed"). Prints the CIS, its DAF and
+COP, every local maximum and what the search cost.
 """
 
 from pathlib import Path

@@ -1,5 +1,6 @@
 """The worst event in a box of speeds and spacing: a batched grid, L-BFGS-B on the smooth
-objective within the cells of its best points, ``simulate`` checks (package docstring)."""
+objective within the cells of its best points, the exact batched runs check them (package
+docstring); the grid's chunks and the starts run on every core."""
 
 from __future__ import annotations
 
@@ -13,19 +14,24 @@ import scipy.optimize
 
 from ...modelgen.errors import InputError
 from ..results import Result
-from ..simulate import as_case, simulate, simulate_many
+from ..simulate import as_case
 from .objective import SmoothObjective, observation_window
+from .refine import Refinement, refine
 from .variation import (
     Varied,
-    case_at,
     check_bounds,
     check_corners,
     check_modelled,
+    check_modes,
     check_objective,
     check_uniform,
     check_vehicle,
+    check_workers,
+    exact_case,
+    runs_at,
     value_of,
 )
+from .workers import Workers, deal
 
 
 @dataclass(frozen=True)
@@ -67,12 +73,13 @@ DEFAULT_STARTS = 3
 
 def worst_event(case, varied: tuple[Varied, ...], objective: str = "daf_single", *,
                 points: int | None = None, starts: int = DEFAULT_STARTS,
-                modes: int | None = None) -> WorstEvent:
+                modes: int | None = None, workers: int | None = None) -> WorstEvent:
     """The event in the box ``varied`` (speeds, spacing) that maximises the objective.
 
     A batched grid of ``points`` per quantity covers the box; its best ``starts`` local maxima
     are refined by L-BFGS-B on the smooth objective within their grid cells (module docstring)
-    and checked by ``simulate``. Bad input is refused before any simulation.
+    and checked by the exact batched run; ``workers``: processes (default: every core). Bad
+    input is refused before any simulation.
     """
     begin = time.perf_counter()
     case = as_case(case)
@@ -97,16 +104,16 @@ def worst_event(case, varied: tuple[Varied, ...], objective: str = "daf_single",
         raise InputError("points", points, "an integer ≥ 3 (grid points per quantity)")
     if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
         raise InputError("starts", starts, "an integer ≥ 1")
+    check_modes(case, modes)
+    check_workers(workers)
     check_corners(case, varied, "varied")
+    case = exact_case(case)
 
     axes = [np.linspace(q.low, q.high, points if points is not None else
                         max(3, math.ceil(q.high - q.low - 1e-9) + 1)) for q in varied]
     shape = tuple(len(a) for a in axes)
     cells = list(np.ndindex(*shape))
     grid_points = [tuple(float(axes[k][i]) for k, i in enumerate(cell)) for cell in cells]
-    grid = simulate_many([case_at(case, varied, theta) for theta in grid_points])
-    values = np.array([value_of(r, objective) for r in grid]).reshape(shape)
-    simulations = len(cells)
 
     def neighbours(cell):
         for k in range(len(shape)):
@@ -115,44 +122,57 @@ def worst_event(case, varied: tuple[Varied, ...], objective: str = "daf_single",
                 if 0 <= j < shape[k]:
                     yield cell[:k] + (j,) + cell[k + 1:]
 
-    peaks = [c for c in cells if all(values[c] >= values[n] for n in neighbours(c))]
-    chosen = sorted(peaks, key=lambda c: -values[c])[:starts]
-    flat = {c: i for i, c in enumerate(cells)}
-    near = {flat[c] for p in chosen for c in (p, *neighbours(p))}
-    best_cell = chosen[0]
-    best = grid[flat[best_cell]]
-    denominator = (best.max_static_moment_n_m if objective == "daf"
-                   else best.max_static_moment_single_n_m)
-    smooth = SmoothObjective(case, varied, grid_points[flat[best_cell]], objective,
-                             observation_window(case.beam, [grid[i].cop for i in near]),
-                             denominator, modes=modes)
-    spacing = np.array([a[1] - a[0] for a in axes])
-    low_box, high_box = np.array([q.low for q in varied]), np.array([q.high for q in varied])
+    with Workers(case, workers) as pool:
+        grid = runs_at(pool, varied, grid_points)
+        values = np.array([value_of(r, objective) for r in grid]).reshape(shape)
+        peaks = [c for c in cells if all(values[c] >= values[n] for n in neighbours(c))]
+        chosen = sorted(peaks, key=lambda c: -values[c])[:starts]
+        flat = {c: i for i, c in enumerate(cells)}
+        best_cell = chosen[0]
+        best = grid[flat[best_cell]]
+        denominator = (best.max_static_moment_n_m if objective == "daf"
+                       else best.max_static_moment_single_n_m)
+        spacing = np.array([a[1] - a[0] for a in axes])
+        low_box, high_box = np.array([q.low for q in varied]), np.array([q.high for q in varied])
+        near = {flat[c] for p in chosen for c in (p, *neighbours(p))}
+        observe = tuple(observation_window(case.beam, [grid[i].cop for i in near]))
 
-    maxima = []
-    for cell in chosen:
-        theta = np.array(grid_points[flat[cell]])
-        theta = maximise_in_box(smooth, theta, np.maximum(low_box, theta - spacing),
-                                np.minimum(high_box, theta + spacing))
-        result = simulate(case_at(case, varied, theta))
-        simulations += 1
-        if value_of(result, objective) >= values[cell]:
-            maxima.append((tuple(map(float, theta)), value_of(result, objective), result))
-        else:
-            maxima.append((grid_points[flat[cell]], float(values[cell]), grid[flat[cell]]))
+        def start_in(cell):  # the grid point and its cell, within the box
+            theta = np.array(grid_points[flat[cell]])
+            return (tuple(theta), tuple(np.maximum(low_box, theta - spacing)),
+                    tuple(np.minimum(high_box, theta + spacing)))
+
+        shares = deal(chosen, pool.count)
+        tasks = [Refinement(varied, objective, grid_points[flat[best_cell]], observe,
+                            denominator, modes, maximise_in_box,
+                            tuple(start_in(cell) for cell in mine))
+                 for mine in shares]
+        refined = pool.map(refine, tasks)
+
+    by_cell = {}
+    evaluations = 0
+    for mine, (found, results, spent) in zip(shares, refined, strict=True):
+        evaluations += spent
+        for cell, theta, result in zip(mine, found, results, strict=True):
+            by_cell[cell] = ((theta, value_of(result, objective), result)
+                             if value_of(result, objective) >= values[cell] else
+                             (grid_points[flat[cell]], float(values[cell]), grid[flat[cell]]))
+    maxima = [by_cell[cell] for cell in chosen]
     point, value, result = max(maxima, key=lambda m: m[1])
     return WorstEvent(
         varied=varied, objective_name=objective, point=point, objective=value,
         daf=result.daf, daf_single=result.daf_single, cop=result.cop,
-        local_maxima=tuple((p, v) for p, v, _ in maxima), simulations=simulations,
-        gradient_evaluations=smooth.evaluations, wall_s=time.perf_counter() - begin,
+        local_maxima=tuple((p, v) for p, v, _ in maxima), simulations=len(cells) + len(chosen),
+        gradient_evaluations=evaluations, wall_s=time.perf_counter() - begin,
         grid_best=(grid_points[flat[best_cell]], float(values[best_cell])), result=result)
 
 
-def maximise_in_box(objective: SmoothObjective, start, low, high) -> np.ndarray:
+def maximise_in_box(objective: SmoothObjective, start, low, high,
+                    floor: float | None = None) -> np.ndarray:
     """Maximise J_p over the box [low, high] from ``start``: L-BFGS-B (bounds by projection)
     at each of ``objective.stages``, each searching ``trust`` of the box around the last
-    stage's point, in coordinates scaled to the box; the best point seen ends a stage."""
+    stage's point, in coordinates scaled to the box; the best point seen ends a stage. A
+    start whose best J_p is below ``floor`` after a stage is not sharpened further."""
     low, high = np.asarray(low, float), np.asarray(high, float)
     scale = np.where(high > low, 0.5 * (high - low), 1.0)
     x = np.asarray(start, float)
@@ -172,5 +192,8 @@ def maximise_in_box(objective: SmoothObjective, start, low, high) -> np.ndarray:
                                                 (upper - origin) / scale, strict=True)),
                                 options={"maxfun": stage.evaluations, "ftol": 1e-12,
                                          "gtol": 1e-9})
-        x = np.clip(max(seen, key=lambda s: s[0])[1], low, high)   # the best point seen
+        value, x = max(seen, key=lambda s: s[0])                    # the best point seen
+        x = np.clip(x, low, high)
+        if floor is not None and value < floor:
+            break
     return x

@@ -1,6 +1,7 @@
 """The smooth objective J_p(θ) of a critical-speed search, built in CasADi (package docstring,
 step 2): the batched runtime's step written once and repeated by ``mapaccum``, the maximum as a
-log-sum-exp of sharpness p and the no-uplift switch as a logistic weight, for the gradient."""
+log-sum-exp of sharpness p and the no-uplift switch as a logistic weight, differentiated in
+forward mode as the loop runs."""
 
 from __future__ import annotations
 
@@ -31,9 +32,10 @@ class Stage:
     tolerance: float       # a step below this fraction of the bracket's half-width ends it
 
 
-#: With the FD shapes (one vehicle) the graph is the exact solver's discrete model and its
-#: derivative is that of the exact objective at large p: sharpen to p = 1e5.
-FD_STAGES = (Stage(1e3, 6, 1.0, 1e-2), Stage(1e4, 4, 0.25, 2e-3), Stage(1e5, 4, 0.05, 5e-4))
+#: With the FD shapes (one vehicle) the graph is the batched runtime's discrete model (at
+#: FD_MODES modes) and its derivative is that of the exact objective at large p: sharpen to
+#: p = 1e5; the first stage only locates the peak, the last only polishes it.
+FD_STAGES = (Stage(1e3, 5, 1.0, 5e-2), Stage(1e4, 3, 0.25, 1e-2), Stage(1e5, 2, 0.05, 5e-3))
 #: With the continuous shapes the positions of one vehicle at a step move with another's
 #: speed, and the maximum, found where an axle passes a node, is sampled at positions that
 #: shift with the speed: its derivative carries that sampling's saw-tooth, averaged out only
@@ -45,6 +47,10 @@ CONTACT_SMOOTHING = 1e-3
 WINDOW_FRACTION = 0.1
 #: Dynamic sine modes of the continuous-shape graph; the others respond quasi-statically.
 CONTINUOUS_MODES = 30
+#: Dynamic sine modes of the FD-shape graph, the others following the tyre forces statically:
+#: the node-passing of the FD loads (v/Δx) excites the first few tens, and under Wilson-θ the
+#: modes up to 100 still move the peak a little (package docstring, step 2).
+FD_MODES = 100
 
 
 def _smooth_step(x, width):
@@ -60,6 +66,24 @@ def _smooth_min(a, b, width):
 def _softplus(z, width):
     """width·log(1 + exp(z/width)), written without overflow; → max(0, z) as width → 0."""
     return casadi.fmax(z, 0) + width * casadi.log1p(casadi.exp(-casadi.fabs(z) / width))
+
+
+def _contact_solve(matrix, rhs):
+    """x with (I + R) x = rhs, ``matrix`` = I + R, by elimination without pivoting (a third of
+    the operations of a symbolic QR): R is the tyres' stiffness and damping times the deck's and
+    vehicles' flexibility, small beside I, so the pivots stay near 1."""
+    n = rhs.numel()
+    rows = [[matrix[i, j] for j in range(n)] for i in range(n)]
+    b = [rhs[i] for i in range(n)]
+    for k in range(n):
+        for i in range(k + 1, n):
+            factor = rows[i][k] / rows[k][k]
+            rows[i] = [rows[i][j] - factor * rows[k][j] if j > k else 0 for j in range(n)]
+            b[i] = b[i] - factor * b[k]
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = (b[i] - sum((rows[i][j] * x[j] for j in range(i + 1, n)), 0)) / rows[i][i]
+    return casadi.vertcat(*x)
 
 
 def _road_expression(road, x, span_m: float, width: float):
@@ -99,15 +123,56 @@ def observation_window(beam, cops, fraction: float = WINDOW_FRACTION) -> np.ndar
     return np.flatnonzero(near)
 
 
+def _log_sum_exp(running, z, sharpness):
+    """log(exp(r_s) + Σ_i exp(p_s z_i)) for each sharpness p_s, written without overflow."""
+    out, largest = [], casadi.mmax(z)
+    for s, p in enumerate(sharpness):
+        top = casadi.fmax(running[s], p * largest)
+        out.append(top + casadi.log(casadi.exp(running[s] - top)
+                                    + casadi.sum1(casadi.exp(p * z - top))))
+    return casadi.vertcat(*out)
+
+
+def _fd_weights(beam, modes: int, observed_moments: np.ndarray, axles: int):
+    """The FD model at the axles as functions of their positions (1, A): the load weights of
+    the first ``modes`` sine modes (K, A), their slope weights (K, A) and the moment of the
+    modes above at the observed nodes per unit tyre force (X, A).
+
+    The FD load weights are the linear interpolation of the nodal values (zero at the supports
+    and off the span), the slope weights its derivative along x. The modes above K follow the
+    loads statically (mode acceleration): q_j = −(ψᵀF)_j/(Δx k_j), so a unit force at a node
+    moves the observed moments by −Σ_j>K m_oj S_j(node)/(Δx k_j); ``observed_moments`` holds
+    m_oj, the moment at observed node o per unit q_j, for every mode j.
+    """
+    span = beam.span_m
+    grid = np.concatenate([[-span, 0], beam.node_positions_m, [span, 2 * span]])
+    shapes = np.array(beam.modal_shapes)
+
+    def interpolated(name, nodal):
+        padded = np.zeros((grid.size, nodal.shape[1]))
+        padded[2:-2] = nodal
+        return casadi.interpolant(name, "linear", [grid], padded.ravel())
+
+    shape_at = interpolated("shapes", shapes[:, :modes])
+    x = casadi.MX.sym("x")
+    slope_at = casadi.Function("shape_slopes", [x], [casadi.jacobian(shape_at(x), x)])
+    flexibility = beam.dx_m * beam.modal_stiffness_n_per_m2[modes:]
+    quasi_static = interpolated("quasi_static",
+                                -shapes[:, modes:] @ (observed_moments[:, modes:] / flexibility).T)
+    return shape_at.map(axles), slope_at.map(axles), quasi_static.map(axles)
+
+
 class SmoothObjective:
     """J_p(θ): the objective of a case as a smooth CasADi function of the varied quantities.
 
     The case at ``theta_ref`` fixes the step count (its Δt rule's); ``moment_ref_n_m`` scales
     the moments (the objective's static maximum, N·m; with a symbolic denominator only a
     scale); ``observe`` lists the interior unknowns where the moment is aggregated. The FD
-    shapes (automatic for one vehicle whose speed alone varies, or ``fd_shapes``) keep every
-    mode; the continuous shapes keep ``modes`` dynamic ones (default ``CONTINUOUS_MODES``).
-    Calling the object returns (J_p, ∂J_p/∂θ) and counts one gradient evaluation.
+    shapes (automatic for one vehicle whose speed alone varies, or ``fd_shapes``) keep
+    ``modes`` dynamic sine modes (default ``FD_MODES``), the continuous shapes ``modes``
+    (default ``CONTINUOUS_MODES``); the others follow the loads statically. One run of the
+    loop gives J_p and ∂J_p/∂θ at the sharpness of every stage: calling the object returns
+    those of one stage, and counts one gradient evaluation when θ is new.
     """
 
     def __init__(self, case: Case, varied: tuple[Varied, ...], theta_ref, objective: str,
@@ -126,13 +191,25 @@ class SmoothObjective:
         self.stages = FD_STAGES if self.exact_shapes else CONTINUOUS_STAGES
         self.steps = len(time_axis(reference.event.duration_s, reference.dt_s)) - 1
         self.observe = np.asarray(observe, int)
-        self._function = self._build(reference, np.asarray(theta_ref, float), moment_ref_n_m,
-                                     modes)
+        self._sharpness = [stage.sharpness for stage in self.stages]
+        self._function, self._data = self._build(reference, np.asarray(theta_ref, float),
+                                                 moment_ref_n_m, modes)
+        self._last = None                      # (θ, J_p of each stage, their gradients)
 
     def __call__(self, theta, sharpness: float) -> tuple[float, np.ndarray]:
-        self.evaluations += 1
-        value, gradient = self._function(np.asarray(theta, float), float(sharpness))
-        return float(value), np.array(gradient, float).ravel()
+        theta = np.array(theta, float)
+        if self._last is None or not np.array_equal(self._last[0], theta):
+            values, gradients = self._function(theta, self._data)
+            self._last = theta, np.array(values, float).ravel(), np.array(gradients, float)
+            self.evaluations += 1
+        stage = self._sharpness.index(sharpness)
+        return float(self._last[1][stage]), self._last[2][stage].copy()
+
+    def excess(self, sharpness: float) -> float | None:
+        """The most J_p exceeds the maximum it smooths, log(nodes × steps)/p; None where the
+        denominator is a log-sum-exp too."""
+        return None if self.static_symbolic else math.log(self.observe.size * self.steps) / (
+            sharpness)
 
     # the graph ------------------------------------------------------------------------------
 
@@ -140,9 +217,11 @@ class SmoothObjective:
         """The graph: SX functions for the small algebra, MX for vectors and dense products.
 
         What depends on θ but not on the step (Δt, e_j, the vehicles' inverse) is computed
-        once per evaluation and passed through the loop; the vehicles and the contact system
-        of one step are one SX function; the modal vectors, the (axles × modes) shape products
-        and the moment synthesis are MX operations on whole arrays.
+        once per evaluation and passed through the loop with its derivative along θ; the
+        vehicles and the contact system of one step are one SX function; the modal vectors,
+        the (axles × modes) shape products and the moment synthesis are MX operations on whole
+        arrays. Each step carries the tangents ∂s/∂θ of its state (forward mode), so the
+        derivative costs about one more run of the loop and no record of it.
         """
         system = CoupledSystem(reference.beam, reference.event, reference.scheme,
                                reference.dt_s, reference.uplift)
@@ -150,10 +229,8 @@ class SmoothObjective:
         n_unknowns = beam.elements - 1
         dt_ref, steps, n_theta = reference.dt_s, self.steps, len(self.varied)
         exact_shapes = self.exact_shapes
-        if exact_shapes or modes is None:
-            K = n_unknowns if exact_shapes else min(n_unknowns, CONTINUOUS_MODES)
-        else:
-            K = modes
+        K = (min(n_unknowns, FD_MODES if exact_shapes else CONTINUOUS_MODES) if modes is None
+             else modes)
         if isinstance(K, bool) or not isinstance(K, int) or not 1 <= K <= n_unknowns:
             raise InputError("modes", modes, f"an integer in [1, {n_unknowns}]")
         dx, mu, span = beam.dx_m, beam.mass_per_length_kg_m, beam.span_m
@@ -161,9 +238,11 @@ class SmoothObjective:
         damping = beam.modal_damping[:K]
         phase = np.pi * np.arange(1, beam.elements) / beam.elements
         d2 = fd_stencils.SINE_SYMBOL[MOMENT_STENCILS[beam.moment_stencil]](phase)
-        moment_factor = beam.flexural_rigidity_n_m2 / dx ** 2 * d2[:K]
-        shapes = np.array(beam.modal_shapes)[:, :K]
-        synthesis = casadi.DM(shapes[self.observe] * moment_factor / moment_ref)   # (X, K)
+        observed_moments = (np.array(beam.modal_shapes)[self.observe]
+                            * beam.flexural_rigidity_n_m2 / dx ** 2 * d2 / moment_ref)  # (X, N)
+        synthesis = casadi.DM(observed_moments[:, :K])
+        sharpness = np.array(self._sharpness)
+        S = sharpness.size
         beta, gamma, wilson = scheme.beta, scheme.gamma, scheme.theta
         P0 = system.static_loads
         kt, ct = system.tyre_stiffness, system.tyre_damping
@@ -203,7 +282,7 @@ class SmoothObjective:
         def sx(name, *sizes):
             return [casadi.SX.sym(f"{name}{i}", *size) for i, size in enumerate(sizes)]
 
-        Px = casadi.SX.sym("P", n_theta + 1)
+        Px = casadi.SX.sym("P", n_theta)
         v_x, x0_x, dt_x, h_x = axle_motion(Px)
         bh2_x, gh_x = beta * h_x * h_x, gamma * h_x
 
@@ -215,8 +294,8 @@ class SmoothObjective:
         a_inv_x = (casadi.diagcat(*[casadi.inv(m) for m in effective if m.shape[0]]) if nd
                    else casadi.SX(0, 0))
         blocks = [dt_x, h_x, e_x, 1 / (dx * e_x), casadi.vec(a_inv_x),
-                 casadi.vec(W @ a_inv_x @ W.T if nd else casadi.SX(A, A)),
-                 casadi.vec(a_inv_x @ W.T if nd else casadi.SX(0, A))]
+                  casadi.vec(W @ a_inv_x @ W.T if nd else casadi.SX(A, A)),
+                  casadi.vec(a_inv_x @ W.T if nd else casadi.SX(0, A))]
         sizes = np.cumsum([0] + [b.numel() for b in blocks])
         constants = casadi.Function("constants", [Px], [casadi.vertcat(*blocks)])
 
@@ -253,13 +332,13 @@ class SmoothObjective:
                     + casadi.diag(ct) @ (bh2_s * casadi.diag(v_now) @ deck_slope
                                          + gh_s * flexibility))
         rhs = P0 + kt * compression0 + ct * rate0 + (bh2_s * kt + gh_s * ct) * (flexibility_v @ P0)
-        forces = casadi.solve(casadi.SX.eye(A) + response, rhs)
+        forces = _contact_solve(casadi.SX.eye(A) + response, rhs)
         if reference.uplift:
             # the active set of the no-uplift rule, chosen smoothly from the all-in-contact
             # forces: row i of F = rhs − R F weighted by σ(F_i/s), F_i = 0 where σ = 0
             weight = 0.5 * (1 + casadi.tanh(forces / (2 * contact_width)))
-            forces = casadi.solve(casadi.SX.eye(A) + casadi.diag(weight) @ response,
-                                  weight * rhs)
+            forces = _contact_solve(casadi.SX.eye(A) + casadi.diag(weight) @ response,
+                                    weight * rhs)
         vehicle_new = (scheme.advance(u, uv, ua, free + transfer @ (forces - P0), dt_s) if nd
                        else (u, uv, ua))
         core = casadi.Function("contact_and_vehicles",
@@ -267,12 +346,9 @@ class SmoothObjective:
                                 u, uv, ua, dt_s, h_s, a_inv, flexibility_v, transfer],
                                [forces, *vehicle_new])
 
-        # the running log-sum-exp of p·M/M_ref over the observed nodes
-        running, z = casadi.SX.sym("running"), casadi.SX.sym("z", self.observe.size)
-        top = casadi.fmax(running, casadi.mmax(Px[-1] * z))
-        lse = casadi.Function("lse", [running, z, Px], [
-            top + casadi.log(casadi.exp(running - top)
-                             + casadi.sum1(casadi.exp(Px[-1] * z - top)))])
+        # the running log-sum-exp of p·M/M_ref over the observed nodes, one per stage
+        running, z = casadi.SX.sym("running", S), casadi.SX.sym("z", self.observe.size)
+        lse = casadi.Function("lse", [running, z], [_log_sum_exp(running, z, sharpness)])
         if self.static_symbolic:
             # static sagging moment at t_{n+1}: the continuous beam's influence line
             # M(x, a) = min(x, a)(L − max(x, a))/L under each static axle load, every node
@@ -283,10 +359,8 @@ class SmoothObjective:
             on1 = _smooth_step(a_row, width) * _smooth_step(span - a_row, width)
             low = _smooth_min(nodes, a_row, width)
             field = (low * (span - (nodes + a_row - low)) / span * on1) @ P0 / moment_ref
-            top_s = casadi.fmax(running, casadi.mmax(Px[-1] * field))
             static_lse = casadi.Function("static_lse", [running, n_x, Px], [
-                top_s + casadi.log(casadi.exp(running - top_s)
-                                   + casadi.sum1(casadi.exp(Px[-1] * field - top_s)))])
+                _log_sum_exp(running, field, sharpness)])
 
         # the data of each step, and the modal shapes at the axles
         norm = math.sqrt(2 / beam.elements)
@@ -309,34 +383,28 @@ class SmoothObjective:
             low = _smooth_min(observed, a_row, width)
             return low * (span - (observed + a_row - low)) / span * on
 
-        if exact_shapes:
-            t_theta = (np.arange(steps) + wilson) * dt_ref
-            at_theta = system.axles_at(t_theta)
-
-            def fd_shapes(weights):
-                i, wl, wr = weights
-                return wl[..., None] * shapes[i] + wr[..., None] * shapes[i + 1]  # (N, A, K)
-
+        if exact_shapes:  # the axles' positions and the road there, at t_{n+θ} and t_{n+1}
+            shapes_at, slopes_at, quasi_static_at = _fd_weights(beam, K, observed_moments, A)
             data = np.concatenate([
-                fd_shapes(at_theta.weights).transpose(0, 2, 1).reshape(steps, -1),
-                fd_shapes(at_theta.slope_weights).transpose(0, 2, 1).reshape(steps, -1),
-                at_theta.road_m, at_theta.road_slope], axis=1).T
+                np.concatenate([k.x_m, k.road_m, k.road_slope], 1).T
+                for k in (system.axles_at((np.arange(steps) + t) * dt_ref) for t in (wilson, 1))])
         else:
             data = np.arange(steps, dtype=float)[None, :]
 
         # the step, in MX
-        P = casadi.MX.sym("P", n_theta + 1)
+        n_acc = 2 * S if self.static_symbolic else S
+        P = casadi.MX.sym("P", n_theta)
         C = casadi.MX.sym("C", int(sizes[-1]))
         d = casadi.MX.sym("d", data.shape[0])
         s = casadi.MX.sym("s", 3 * K + 3 * nd)
-        acc = casadi.MX.sym("acc", 2)
+        acc = casadi.MX.sym("acc", n_acc)
         q, qv, qa = s[:K], s[K:2 * K], s[2 * K:3 * K]
         u, uv, ua = s[3 * K:3 * K + nd], s[3 * K + nd:3 * K + 2 * nd], s[3 * K + 2 * nd:]
         dt, h, e, inv_e, a_inv, flexibility_v, transfer = unpack(C)
         if exact_shapes:
-            psi = casadi.reshape(d[:A * K], A, K)
-            dpsi = casadi.reshape(d[A * K:2 * A * K], A, K)
-            r, r_slope = d[2 * A * K:2 * A * K + A], d[2 * A * K + A:]
+            x = d[:A].T
+            psi, dpsi = shapes_at(x).T, slopes_at(x).T
+            r, r_slope = d[A:2 * A], d[2 * A:3 * A]
             _, v_now, *_ = kinematics(0, P)
         else:
             x, v_now, on, r, r_slope = kinematics(d[0], P)
@@ -355,27 +423,47 @@ class SmoothObjective:
         beam_new = scheme.advance(q, qv, qa, qa_free - load * inv_e, dt)
         if exact_shapes:  # the moment at t_{n+1}, as the exact solver records it
             moment = synthesis @ beam_new[0]
+            if K < n_unknowns:  # the modes above K under the tyre forces of t_{n+1}
+                x1, forces1 = d[3 * A:4 * A].T, forces
+                if wilson != 1:  # by the tyre law at the new state, as the batched runtime
+                    psi1, dpsi1 = shapes_at(x1).T, slopes_at(x1).T
+                    u1, uv1 = vehicle_new[0], vehicle_new[1]
+                    law = (P0 + kt * (d[4 * A:5 * A] + psi1 @ beam_new[0] - W @ u1)
+                           + ct * (v_now * (d[5 * A:] + dpsi1 @ beam_new[0])
+                                   + psi1 @ beam_new[1] - W @ uv1))
+                    forces1 = _softplus(law, contact_width) if reference.uplift else law
+                moment += quasi_static_at(x1) @ forces1
         else:  # at t_{n+θ}: K dynamic modes plus the quasi-static rest (mode acceleration)
             q_theta = q0 - beta * h * h * load * inv_e
             moment = (synthesis @ (q_theta + load / (dx * stiffness))
                       + influence(x) @ forces / moment_ref)
-        dynamic = lse(acc[0], moment, P)
-        static = static_lse(acc[1], d[0], P) if self.static_symbolic else acc[1]
-        step = casadi.Function("vbi_smooth_step", [s, acc, P, C, d],
-                               [casadi.vertcat(*beam_new, *vehicle_new),
-                                casadi.vertcat(dynamic, static), P, C])
+        new_state = casadi.vertcat(*beam_new, *vehicle_new)
+        new_acc = lse(acc[:S], moment)
+        if self.static_symbolic:
+            new_acc = casadi.vertcat(new_acc, static_lse(acc[S:], d[0], P))
+
+        # the step and its tangents along θ: ∂s/∂θ and the accumulators' travel with the
+        # state, ∂C/∂θ with the constants
+        ds = casadi.MX.sym("ds", s.numel(), n_theta)
+        dacc = casadi.MX.sym("dacc", n_acc, n_theta)
+        dC = casadi.MX.sym("dC", C.numel(), n_theta)
+        tangents = casadi.jtimes(casadi.vertcat(new_state, new_acc), casadi.vertcat(s, acc, P, C),
+                                 casadi.vertcat(ds, dacc, casadi.DM.eye(n_theta), dC))
+        step = casadi.Function("vbi_smooth_step", [
+            casadi.vertcat(s, casadi.vec(ds), acc, casadi.vec(dacc)), P, C, dC, d], [
+            casadi.vertcat(new_state, casadi.vec(tangents[:s.numel(), :]), new_acc,
+                           casadi.vec(tangents[s.numel():, :])), P, C, dC])
         loop = step.mapaccum("vbi_smooth_loop", steps, 4, {"base": -1})
 
         # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
-        theta_in, p_in = casadi.MX.sym("theta", n_theta), casadi.MX.sym("p")
-        P_in = casadi.vertcat(theta_in, p_in)
+        theta = casadi.MX.sym("theta", n_theta)
         if exact_shapes:
             k0 = system.axles_at(np.zeros(1))
-            psi0 = casadi.DM(fd_shapes(k0.weights)[0])
+            psi0 = shapes_at(casadi.DM(k0.x_m)).T
             r0, r0_slope = casadi.DM(k0.road_m[0]), casadi.DM(k0.road_slope[0])
-            _, v0, *_ = kinematics(-wilson, P_in)
+            _, v0, *_ = kinematics(-wilson, theta)
         else:
-            x, v0, on, r0, r0_slope = kinematics(-wilson, P_in)
+            x, v0, on, r0, r0_slope = kinematics(-wilson, theta)
             psi0, _ = continuous_shapes(x, on)
         law0 = P0 + kt * r0 + ct * v0 * r0_slope
         forces0 = _softplus(law0, contact_width) if reference.uplift else law0
@@ -383,12 +471,24 @@ class SmoothObjective:
         if nd:
             mass = casadi.DM(system.vehicle_mass)
             parts += [casadi.DM.zeros(2 * nd), casadi.solve(mass, casadi.DM(W.T) @ (forces0 - P0))]
-        start = casadi.vertcat(-1e30, -1e30 if self.static_symbolic else p_in)
-        _, accumulated, *_ = loop(casadi.vertcat(*parts), start, P_in, constants(P_in),
-                                  casadi.DM(data))
-        value = accumulated[0, -1] / accumulated[1, -1]
-        return casadi.Function("vbi_smooth_objective", [theta_in, p_in],
-                               [value, casadi.gradient(value, theta_in)])
+        state0 = casadi.vertcat(*parts)
+        start = casadi.vertcat(state0, casadi.vec(casadi.jacobian(state0, theta)),
+                               -1e30 * casadi.DM.ones(n_acc), casadi.DM.zeros(n_acc * n_theta))
+        constants_in = constants(theta)
+        data_in = casadi.MX.sym("data", *data.shape)
+        final = loop(start, theta, constants_in, casadi.jacobian(constants_in, theta),
+                     data_in)[0][-n_acc * (1 + n_theta):, -1]   # the accumulators, tangents
+
+        # J_p = LSE/p, or the dynamic LSE over the static one, and its gradient
+        accumulated = casadi.MX.sym("accumulated", n_acc)
+        value = accumulated[:S] / (accumulated[S:] if self.static_symbolic
+                                   else casadi.DM(sharpness))
+        ratio = casadi.Function("ratio", [accumulated],
+                                [value, casadi.jacobian(value, accumulated)])
+        values, slopes = ratio(final[:n_acc])
+        gradients = slopes @ casadi.reshape(final[n_acc:], n_acc, n_theta)
+        return (casadi.Function("vbi_smooth_objective", [theta, data_in], [values, gradients]),
+                casadi.DM(data))
 
     @property
     def static_symbolic(self) -> bool:

@@ -1,6 +1,6 @@
 """The critical influential speed of one vehicle: a coarse batched grid brackets the peaks,
-a safeguarded secant on the CasADi derivative refines each, ``simulate`` checks it (package
-docstring)."""
+a safeguarded secant on the CasADi derivative refines each, the exact batched run checks it
+(package docstring); the grid's chunks and the brackets run on every core."""
 
 from __future__ import annotations
 
@@ -13,19 +13,24 @@ import numpy as np
 
 from ...modelgen.errors import InputError
 from ..results import Result
-from ..simulate import as_case, simulate, simulate_many
+from ..simulate import as_case
 from .objective import SmoothObjective, observation_window
+from .refine import Refinement, refine
 from .variation import (
     Varied,
-    case_at,
     check_bounds,
     check_corners,
     check_modelled,
+    check_modes,
     check_objective,
     check_uniform,
     check_vehicle,
+    check_workers,
+    exact_case,
+    runs_at,
     value_of,
 )
+from .workers import Workers, deal
 
 DEFAULT_GRID_STEP_M_S = 1.0
 DEFAULT_BRACKETS = 3
@@ -65,7 +70,7 @@ class CriticalSpeed:
 
 
 def maximise_in_bracket(objective: SmoothObjective, low: float, high: float, start: float,
-                        curvature: float | None = None) -> float:
+                        curvature: float | None = None, floor: float | None = None) -> float:
     """The speed in [low, high] where d J_p/dv = 0, by a safeguarded secant on the derivative.
 
     Each of ``objective.stages`` searches ``trust`` × (high − low)/2 around the last stage's
@@ -74,8 +79,10 @@ def maximise_in_bracket(objective: SmoothObjective, low: float, high: float, sta
     kink wherever its argmax moves and the derivative jumps there. A stage keeps the interval
     [a, b] in which the derivative changes sign (a: positive, b: negative, once seen); a secant
     step that leaves it is replaced by bisection, or, towards an end whose sign is not known
-    yet, by that end; a maximum at an end stops the stage there. ``curvature`` (d²J/dv² < 0)
-    sizes the first step when known.
+    yet, by that end; a maximum at an end stops the stage there, as does a step of its own
+    secant below ``tolerance``. ``curvature`` (d²J/dv² < 0) sizes the first step when known.
+    ``floor``: a value of the maximum reached elsewhere; a peak whose J_p is below it after a
+    stage is not sharpened further (J_p falls as p grows).
     """
     x = min(max(start, low), high)
     slope = curvature if curvature is not None and curvature < 0 else None
@@ -101,10 +108,11 @@ def maximise_in_bracket(objective: SmoothObjective, low: float, high: float, sta
                 new = 0.5 * (x + b) if b_known else b
             elif new <= a:
                 new = 0.5 * (x + a) if a_known else a
-            previous = (x, g)
-            moved, x = abs(new - x), new
-            if moved < stage.tolerance * half:
-                break
+            if previous is not None and abs(new - x) < stage.tolerance * half:
+                break       # converged on this stage's own secant: stay where J_p is known
+            previous, x = (x, g), new
+        if floor is not None and objective([x], stage.sharpness)[0] < floor:
+            break
     return x
 
 
@@ -120,16 +128,30 @@ def parabola(xs, ys) -> tuple[float | None, float | None]:
     return vertex, second
 
 
+def bracket(speeds, values, i: int) -> tuple[float, float, float, float | None]:
+    """The bracket of grid point i: its neighbours, and the vertex and curvature of the
+    parabola through the three points where it has one (else the point itself)."""
+    n = len(speeds)
+    low, high = float(speeds[max(i - 1, 0)]), float(speeds[min(i + 1, n - 1)])
+    begin, curvature = float(speeds[i]), None
+    if 0 < i < n - 1:
+        vertex, curvature = parabola(speeds[i - 1:i + 2], values[i - 1:i + 2])
+        if vertex is not None:
+            begin = float(vertex)
+    return low, high, begin, None if curvature is None else float(curvature)
+
+
 def critical_speed(case, vehicle: int, v_min: float, v_max: float, objective: str = "daf", *,
-                   grid_step_m_s: float | None = None,
-                   brackets: int = DEFAULT_BRACKETS, modes: int | None = None) -> CriticalSpeed:
+                   grid_step_m_s: float | None = None, brackets: int = DEFAULT_BRACKETS,
+                   modes: int | None = None, workers: int | None = None) -> CriticalSpeed:
     """The speed of vehicle ``vehicle`` (1-based) in [v_min, v_max] maximising the objective.
 
     ``case`` is a case file path, a dict shaped like one or a ``Case``; the other vehicles keep
     their speeds and positions. A grid of ``grid_step_m_s`` (default 1 m/s, at most half the
     range) brackets the peaks; its best ``brackets`` local maxima are refined with CasADi
-    derivatives and checked by ``simulate`` (module docstring). ``modes``: dynamic modes of
-    the continuous-shape graph (several vehicles). Bad input is refused before any simulation.
+    derivatives and checked by the exact batched run (module docstring). ``modes``: dynamic
+    modes of the smooth objective; ``workers``: processes (default: every core). Bad input
+    is refused before any simulation.
     """
     start = time.perf_counter()
     case = as_case(case)
@@ -145,43 +167,45 @@ def critical_speed(case, vehicle: int, v_min: float, v_max: float, objective: st
         raise InputError("grid_step", grid_step_m_s, f"a step in (0, {v_max - v_min:g}] m/s")
     if isinstance(brackets, bool) or not isinstance(brackets, int) or brackets < 1:
         raise InputError("brackets", brackets, "an integer ≥ 1")
+    check_modes(case, modes)
+    check_workers(workers)
     varied = (Varied("speed", index, v_min, v_max),)
     check_corners(case, varied, "v_min, v_max")
+    case = exact_case(case)
 
-    # 1. coarse grid, batched
-    n = max(3, math.ceil((v_max - v_min) / grid_step_m_s - 1e-9) + 1)
-    speeds = np.linspace(v_min, v_max, n)
-    grid = simulate_many([case_at(case, varied, [v]) for v in speeds])
-    values = np.array([value_of(r, objective) for r in grid])
-    simulations = n
-    peaks = [i for i in range(n) if values[i] >= values[max(i - 1, 0)]
-             and values[i] >= values[min(i + 1, n - 1)]]
-    chosen = sorted(peaks, key=lambda i: -values[i])[:brackets]
+    with Workers(case, workers) as pool:
+        # 1. coarse grid, batched
+        n = max(3, math.ceil((v_max - v_min) / grid_step_m_s - 1e-9) + 1)
+        speeds = np.linspace(v_min, v_max, n)
+        grid = runs_at(pool, varied, [[v] for v in speeds])
+        values = np.array([value_of(r, objective) for r in grid])
+        peaks = [i for i in range(n) if values[i] >= values[max(i - 1, 0)]
+                 and values[i] >= values[min(i + 1, n - 1)]]
+        chosen = sorted(peaks, key=lambda i: -values[i])[:brackets]
 
-    # 2. one smooth objective for every bracket, observing near the brackets' COPs
-    near = sorted({j for i in chosen for j in (i - 1, i, i + 1) if 0 <= j < n})
-    best = int(np.argmax(values))
-    denominator = (grid[best].max_static_moment_n_m if objective == "daf"
-                   else grid[best].max_static_moment_single_n_m)
-    smooth = SmoothObjective(case, varied, [speeds[best]], objective,
-                             observation_window(case.beam, [grid[j].cop for j in near]),
-                             denominator, modes=modes)
+        # 2. one smooth objective for every bracket, observing near the brackets' COPs,
+        # built by each worker for the brackets dealt to it
+        near = sorted({j for i in chosen for j in (i - 1, i, i + 1) if 0 <= j < n})
+        best = int(np.argmax(values))
+        denominator = (grid[best].max_static_moment_n_m if objective == "daf"
+                       else grid[best].max_static_moment_single_n_m)
+        observe = tuple(observation_window(case.beam, [grid[j].cop for j in near]))
+        shares = deal(chosen, pool.count)
+        tasks = [Refinement(varied, objective, (float(speeds[best]),), observe, denominator,
+                            modes, maximise_in_bracket,
+                            tuple(bracket(speeds, values, i) for i in mine))
+                 for mine in shares]
+        # 3. refine each bracket, 4. check by the exact run
+        refined = pool.map(refine, tasks)
 
-    # 3. refine each bracket, 4. check by simulate
     maxima: dict[int, tuple[float, float, Result, bool]] = {}
-    for i in chosen:
-        low, high = float(speeds[max(i - 1, 0)]), float(speeds[min(i + 1, n - 1)])
-        begin, curvature = float(speeds[i]), None
-        if 0 < i < n - 1:
-            vertex, curvature = parabola(speeds[i - 1:i + 2], values[i - 1:i + 2])
-            if vertex is not None:
-                begin = vertex
-        refined = float(maximise_in_bracket(smooth, low, high, begin, curvature))
-        result = simulate(case_at(case, varied, [refined]))
-        simulations += 1
-        kept = value_of(result, objective) >= values[i]
-        maxima[i] = ((refined, value_of(result, objective), result, True) if kept else
-                     (float(speeds[i]), float(values[i]), grid[i], False))
+    evaluations = 0
+    for mine, (found, results, spent) in zip(shares, refined, strict=True):
+        evaluations += spent
+        for i, (v,), result in zip(mine, found, results, strict=True):
+            kept = value_of(result, objective) >= values[i]
+            maxima[i] = ((v, value_of(result, objective), result, True) if kept else
+                         (float(speeds[i]), float(values[i]), grid[i], False))
     listed = sorted([(v, value, r) for v, value, _, r in maxima.values()]
                     + [(float(speeds[i]), float(values[i]), False) for i in peaks
                        if i not in maxima])
@@ -190,7 +214,7 @@ def critical_speed(case, vehicle: int, v_min: float, v_max: float, objective: st
         vehicle=index + 1, objective_name=objective, cis=float(cis), objective=float(value),
         cop=result.cop, t_max_s=result.t_max_s,
         local_maxima=tuple((v, x) for v, x, _ in listed),
-        refined=tuple(r for *_, r in listed), simulations=simulations,
-        gradient_evaluations=smooth.evaluations, wall_s=time.perf_counter() - start,
+        refined=tuple(r for *_, r in listed), simulations=n + len(chosen),
+        gradient_evaluations=evaluations, wall_s=time.perf_counter() - start,
         grid_m_s=tuple(float(v) for v in speeds), grid_objective=tuple(map(float, values)),
         result=result)

@@ -1,5 +1,5 @@
 """What a critical-speed search varies — a vehicle's speed or its spacing behind vehicle 1 —
-the cases those values make, and the checks made before any simulation."""
+the cases those values make and their runs, and the checks made before any simulation."""
 
 from __future__ import annotations
 
@@ -10,9 +10,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...modelgen.errors import InputError
+from ..batched_deck import local_moment_factor
 from ..case import Case
 from ..events import Event
 from ..results import Result
+from ..simulate import simulate_many
+from .workers import Workers
 
 OBJECTIVES = ("daf", "daf_single")
 
@@ -70,8 +73,49 @@ def case_at(case: Case, varied: tuple[Varied, ...], theta) -> Case:
     return with_motion(case, *motion(case, varied, [float(t) for t in theta]))
 
 
+def exact_case(case: Case) -> Case:
+    """The case on the batched runtime with every mode (``solver.method = "batched"``, ``modes``
+    None), which is the reference solver's discrete model; the case itself where that runtime
+    does not take its stencils."""
+    if local_moment_factor(case.beam.stencil, case.beam.moment_stencil) is None:
+        return case
+    return dataclasses.replace(case, method="batched", modes=None)
+
+
+def runs(case: Case, task: tuple[tuple[Varied, ...], list]) -> list[Result]:
+    """The runs of the case at the points θ of ``task`` = (varied, points): one
+    ``simulate_many`` batch."""
+    varied, points = task
+    return simulate_many([case_at(case, varied, theta) for theta in points])
+
+
+def runs_at(workers: Workers, varied: tuple[Varied, ...], points: list) -> list[Result]:
+    """The runs of the workers' case at the points θ, in order: one ``simulate_many`` batch
+    per worker, every worker's points spread over the whole list (alike step counts)."""
+    share = min(workers.count, len(points))
+    done = workers.map(runs, [(varied, points[k::share]) for k in range(share)])
+    results: list = [None] * len(points)
+    for k, chunk in enumerate(done):
+        results[k::share] = chunk
+    return results
+
+
 def value_of(result: Result, objective: str) -> float:
     return float(getattr(result, objective))
+
+
+def check_modes(case: Case, modes: object) -> None:
+    """``modes``: None or the dynamic modes of the smooth objective, 1 … N − 1."""
+    n = case.beam.elements - 1
+    if modes is not None and (isinstance(modes, bool) or not isinstance(modes, int)
+                              or not 1 <= modes <= n):
+        raise InputError("modes", modes, f"None or an integer in [1, {n}]")
+
+
+def check_workers(workers: object) -> None:
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise InputError("workers", workers, "None (every core) or an integer ≥ 1 (processes)")
 
 
 def check_objective(objective: object) -> str:

@@ -1,8 +1,12 @@
 """`critical_speed` and `vbigen critical-speed`: against brute-force sweeps, the CasADi gradient
-against finite differences of the same CasADi objective, refusals before any simulation.
+against finite differences of the same CasADi objective, the smooth objective against the
+exact run it smooths, the search on several processes against one, refusals before any
+simulation.
 
 The known answers are fine sweeps (0.02 m/s) of coarse models (a 24-element 15 m beam, 200
-steps per crossing) through the batched runtime, which agrees with ``simulate`` to 1e-8.
+steps per crossing) through the reference solver; the search checks its points by the batched
+runtime with every mode, which agrees with it to 1e-8. The slow test is the paper's truck on
+the paper's 15 m bridge against a 0.1 m/s sweep.
 """
 
 import copy
@@ -14,8 +18,9 @@ import pytest
 from vbigen.modelgen.errors import InputError
 from vbigen.runtime.cli import main
 from vbigen.runtime.critical import event, speed, variation
-from vbigen.runtime.critical.objective import SmoothObjective
+from vbigen.runtime.critical.objective import SmoothObjective, Stage
 from vbigen.runtime.critical.variation import Varied
+from vbigen.runtime.critical.workers import Workers, deal
 from vbigen.runtime.simulate import as_case, simulate_many
 from vbigen.runtime.studies.paper_compare import at_paper_point, table4_comparison
 
@@ -59,6 +64,99 @@ def test_critical_speed_matches_a_fine_sweep(model, road, v_min, v_max):
     assert len(found.local_maxima) >= 2  # both peaks bracketed
     assert found.gradient_evaluations > 0 and found.wall_s > 0
     assert 0 < found.cop < 1
+
+
+@pytest.mark.parametrize("scheme, modes", [("wilson", None), ("wilson", 8), ("newmark", 8)])
+def test_smooth_objective_is_the_batched_model(scheme, modes):
+    """With the FD shapes J_p lies within log(nodes × steps)/p above the batched run's DAF at
+    the same modes: every mode, or some and the others under the tyre forces of t_{n+1}."""
+    raw = coarse_case("paper-truck", "sine")
+    raw["solver"] |= {"scheme": scheme, "method": "batched"} | (
+        {} if modes is None else {"modes": modes})
+    case = as_case(raw)
+    varied = (Varied("speed", 0, 20.0, 30.0),)
+    for v in (21.3, 27.6):
+        exact = variation.runs(case, (varied, [[v]]))[0]
+        smooth = SmoothObjective(case, varied, [v], "daf", np.arange(23),
+                                 exact.max_static_moment_n_m, modes=modes)
+        sharpest = smooth.stages[-1].sharpness
+        value, _ = smooth([v], sharpest)
+        assert exact.daf * (1 - 1e-9) <= value <= exact.daf + smooth.excess(sharpest)
+
+
+def test_the_exact_case_is_the_batched_runtime_with_every_mode():
+    raw = coarse_case()
+    raw["solver"] |= {"method": "batched", "modes": 5}
+    case = variation.exact_case(as_case(raw))
+    assert (case.method, case.modes) == ("batched", None)
+    raw = coarse_case()
+    raw["bridge"]["stencil"] = 7             # the batched runtime takes the 5-point stencil only
+    case = as_case(raw)
+    assert variation.exact_case(case) is case
+
+
+class Peak:
+    """A stand-in objective: J_p = 1 − (v − c_p)², its peak c_p moving as it sharpens; one
+    evaluation gives every stage, as for ``SmoothObjective``."""
+
+    stages = (Stage(1e3, 5, 1.0, 5e-2), Stage(1e4, 3, 0.25, 1e-2))
+    peaks = {1e3: 24.0, 1e4: 24.1}
+
+    def __init__(self):
+        self.seen = set()
+
+    def __call__(self, theta, sharpness):
+        self.seen.add(float(theta[0]))
+        peak = self.peaks[sharpness]
+        return 1 - (theta[0] - peak) ** 2, np.array([-2 * (theta[0] - peak)])
+
+
+def test_a_peak_below_the_floor_is_not_sharpened():
+    free, floored = Peak(), Peak()
+    assert speed.maximise_in_bracket(free, 23.0, 25.0, 23.3) == pytest.approx(24.1, abs=1e-3)
+    assert speed.maximise_in_bracket(floored, 23.0, 25.0, 23.3,
+                                     floor=1.5) == pytest.approx(24.0, abs=1e-3)
+    assert len(floored.seen) < len(free.seen)
+
+
+def label(shared, argument):
+    if argument < 0:
+        raise InputError("argument", argument, "a number ≥ 0")
+    return f"{shared}:{argument}"
+
+
+def test_workers_share_the_work_in_order():
+    assert deal([0, 1, 2], 2) == [[0], [1, 2]]
+    assert deal([0, 1, 2, 3], 3) == [[0], [1, 3], [2]]
+    assert deal([0, 1, 2], 1) == [[0, 1, 2]]
+    assert deal([0], 4) == [[0]]
+    with Workers("case", 2) as pool:
+        assert pool.map(label, list(range(5))) == [f"case:{i}" for i in range(5)]
+        with pytest.raises(InputError) as refused:  # as raised in the worker
+            pool.map(label, [1, -1])
+        assert refused.value.field == "argument" and refused.value.value == -1
+
+
+def test_the_search_on_two_processes_finds_what_one_finds():
+    raw = coarse_case()
+    one = speed.critical_speed(raw, 1, 23.0, 28.0, workers=1)
+    two = speed.critical_speed(raw, 1, 23.0, 28.0, workers=2)
+    assert two.cis == one.cis and two.objective == pytest.approx(one.objective, rel=1e-12)
+    assert two.simulations == one.simulations
+
+
+@pytest.mark.slow
+def test_paper_truck_cis_is_as_good_as_a_fine_sweep():
+    """The paper's truck on the paper's 15 m bridge, 30–60 m/s: within 0.01 % of the best of a
+    0.1 m/s sweep around the CIS, with fewer simulations than the 0.5 m/s sweep."""
+    raw = {"bridge": {"preset": "paper-15"}, "road": {"profile": "smooth"},
+           "vehicles": [{"model": "paper-truck", "speed": 45.0}],
+           "solver": {"scheme": "newmark", "steps_per_crossing": 4000, "method": "batched"}}
+    found = speed.critical_speed(raw, 1, 30.0, 60.0)
+    speeds = np.round(np.arange(round(found.cis, 1) - 1.5, round(found.cis, 1) + 1.51, 0.1), 9)
+    values = sweep(raw, 1, speeds, "daf")
+    assert found.objective >= values.max() * (1 - 1e-4)
+    assert found.simulations < 61
 
 
 def central_differences(objective, theta, sharpness, h):
@@ -115,8 +213,7 @@ def no_simulation(*args, **kwargs):
 ])
 def test_bad_bounds_are_refused_before_any_simulation(monkeypatch, vehicle, v_min, v_max,
                                                       objective, field, words):
-    monkeypatch.setattr(speed, "simulate_many", no_simulation)
-    monkeypatch.setattr(speed, "simulate", no_simulation)
+    monkeypatch.setattr(variation, "simulate_many", no_simulation)
     with pytest.raises(InputError) as refused:
         speed.critical_speed(coarse_case(), vehicle, v_min, v_max, objective)
     assert refused.value.field == field
@@ -127,7 +224,7 @@ def test_bad_bounds_are_refused_before_any_simulation(monkeypatch, vehicle, v_mi
 
 
 def test_a_box_the_case_cannot_run_is_refused_before_any_simulation(monkeypatch):
-    monkeypatch.setattr(event, "simulate_many", no_simulation)
+    monkeypatch.setattr(variation, "simulate_many", no_simulation)
     raw = coarse_case(congestion=True)
     with pytest.raises(InputError) as refused:  # a follower starting beyond the 15 m span
         event.worst_event(raw, variation.parse_varied(as_case(raw), ["spacing:-20:10"]))

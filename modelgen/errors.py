@@ -12,6 +12,9 @@ class InputError(ValueError):
         self.field, self.value, self.valid = field, value, valid
         super().__init__(f"{field} = {value!r} is invalid: expected {valid}")
 
+    def __reduce__(self):  # rebuilt from its fields where it crosses to another process
+        return type(self), (self.field, self.value, self.valid)
+
 
 def require_number(field: str, value: object, *, low: float | None = None,
                    high: float | None = None, low_open: bool = False,

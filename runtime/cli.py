@@ -220,7 +220,7 @@ def _sweep(args) -> int:
 
 _SEARCH_OPTIONS = {"vehicle": "--vehicle", "v_min, v_max": "--range", "objective": "--objective",
               "grid_step": "--grid-step", "brackets": "--brackets", "points": "--points",
-              "starts": "--starts", "varied": "--vary"}
+              "starts": "--starts", "varied": "--vary", "workers": "--workers"}
 
 
 
@@ -244,10 +244,11 @@ def _critical_speed(args) -> int:
         if args.vary:
             found = worst_event(case, parse_varied(case, args.vary),
                                 args.objective or "daf_single", points=args.points,
-                                starts=args.starts)
+                                starts=args.starts, workers=args.workers)
         else:
             found = critical_speed(case, args.vehicle, *args.range, args.objective or "daf",
-                                   grid_step_m_s=args.grid_step, brackets=args.brackets)
+                                   grid_step_m_s=args.grid_step, brackets=args.brackets,
+                                   workers=args.workers)
     except InputError as error:
         if error.field in _SEARCH_OPTIONS:
             raise InputError(_SEARCH_OPTIONS[error.field], error.value, error.valid) from error
@@ -268,7 +269,9 @@ def _critical_speed(args) -> int:
 
 def _describe_search(path, found, case, table4: dict | None) -> str:
     """The text report of ``vbigen critical-speed``."""
-    solver = f"simulate, {case.method} solver, Δt by the case's rule"
+    solver = (f"{found.result.solver} solver with every mode (the reference solver's discrete "
+              f"model), Δt by the case's rule" if found.result.solver == "batched" else
+              f"{found.result.solver} solver, Δt by the case's rule")
     if table4 is None:
         name = found.objective_name
         low, high = found.grid_m_s[0], found.grid_m_s[-1]
@@ -408,6 +411,8 @@ def parser() -> argparse.ArgumentParser:
                           "(default 9 for two, 5 for three)")
     critical.add_argument("--starts", type=int, default=3,
                           help="with --vary: grid maxima to refine (default 3)")
+    critical.add_argument("--workers", type=int,
+                          help="worker processes (default: one per core)")
     critical.add_argument("--json", action="store_true", help="print one JSON object")
     critical.set_defaults(run=_critical_speed)
     return top

@@ -33,7 +33,7 @@ class WorkerLost(RuntimeError):
     """Worker processes kept dying: the tasks in flight could not finish."""
 
 
-def _watch_parent(main_pid: int) -> None:
+def watch_parent(main_pid: int) -> None:
     """In a worker: end with the main process, and leave Ctrl-C to it.
 
     A worker's parent is the fork server, which lives while any process it forked holds its
@@ -65,7 +65,7 @@ def _watch_parent(main_pid: int) -> None:
 
 
 def _start_worker(main_pid: int, initializer: Callable | None, initargs: tuple) -> None:
-    _watch_parent(main_pid)
+    watch_parent(main_pid)
     if initializer is not None:
         initializer(*initargs)
 

@@ -67,7 +67,7 @@ VEHICLE_KEYS = {"model", "speed", "x0", "acceleration", "direction", "params"}
 SOLVER_KEYS = {"scheme", "dt", "steps_per_crossing", "travel_per_step", "adaptive_step",
                "uplift", "free_vibration", "method", "modes", "allow_unphysical", "max_steps",
                "max_memory_gib"}
-METHODS = ("reference", "newton", "batched")
+METHODS = ("auto", "reference", "newton", "batched")
 
 
 @dataclass(frozen=True)
@@ -105,6 +105,18 @@ class Case:
             time_grid(self.beam, event, self.scheme, self.uplift, self.solver, self.method,
                       self.modes), strict=True)))
 
+    def with_method(self, method: str) -> Case:
+        """The same case on another solver (its budget counted again)."""
+        return dataclasses.replace(self, method=method, modes=None, **dict(zip(
+            ("dt_s", "dt_rule", "times_s"),
+            time_grid(self.beam, self.event, self.scheme, self.uplift, self.solver, method),
+            strict=True)))
+
+    @property
+    def method_chosen(self) -> bool:
+        """Whether the tool chose the solver (``solver.method`` absent or "auto")."""
+        return self.solver.get("method", "auto") == "auto"
+
     def with_moving_forces(self) -> Case:
         """The same case with every moving mass a moving force of the same weight (eq 3)."""
         crossings = tuple(dataclasses.replace(c, vehicle=c.vehicle.without_inertia())
@@ -126,6 +138,16 @@ class Case:
         """t_0 = 0 … t_n (s): the adaptive grid, or steps of ``dt_s`` to the event's end."""
         return self.times_s if self.times_s is not None else time_axis(self.event.duration_s,
                                                                         self.dt_s)
+
+
+def fastest_method(beam: Beam) -> str:
+    """The solver ``solver.method = "auto"`` picks: the batched runtime with every mode, the
+    reference solver's discrete model and the fastest of the three (README, "Solvers"), where it
+    takes the beam's stencils; else the reference solver."""
+    from .batched_deck import local_moment_factor
+
+    return ("batched" if local_moment_factor(beam.stencil, beam.moment_stencil) is not None
+            else "reference")
 
 
 def beam_from_table(table: dict, plausibility: Plausibility | None = None) -> Beam:
@@ -245,7 +267,7 @@ def case_from_dict(raw: object, base: Path = Path(".")) -> Case:
     uplift = solver.get("uplift", True)
     if not isinstance(uplift, bool):
         raise InputError("solver.uplift", uplift, "true (tyres may lift off, F ≥ 0) or false")
-    method = solver.get("method", "reference")
+    method = solver.get("method", "auto")
     if method not in METHODS:
         raise InputError("solver.method", method, f"one of {list(METHODS)}")
     modes = solver.get("modes")
@@ -257,6 +279,8 @@ def case_from_dict(raw: object, base: Path = Path(".")) -> Case:
                 or not 1 <= modes <= beam.n_modes:
             raise InputError("solver.modes", modes, f"an integer 1…{beam.n_modes} "
                              "(the beam's modes)")
+    if method == "auto":
+        method = fastest_method(beam)
     return Case(beam, event, scheme, *time_grid(beam, event, scheme, uplift, solver, method,
                                                 modes), uplift, method, modes,
                 solver=dict(solver), warnings=tuple(plausibility.warnings))

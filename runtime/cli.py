@@ -106,7 +106,7 @@ def _simulate(args) -> int:
         return 0
     print(f"case: {path}")
     smallest = "at least " if case.times_s is not None else ""  # an adaptive grid
-    print(f"solver: {result.solver}, {result.steps} steps of {smallest}"
+    print(f"solver: {_solver_words(case, result)}, {result.steps} steps of {smallest}"
           f"{result.dt_s * 1e3:.4g} ms ({result.dt_rule}), at most {result.iterations_max} "
           "iterations a step")
     print(f"DAF {result.daf:.4f} (one-vehicle normalisation {result.daf_single:.4f})")
@@ -222,6 +222,16 @@ _SEARCH_OPTIONS = {"vehicle": "--vehicle", "v_min, v_max": "--range", "objective
               "grid_step": "--grid-step", "brackets": "--brackets", "points": "--points",
               "starts": "--starts", "varied": "--vary", "workers": "--workers"}
 
+
+
+def _solver_words(case, result) -> str:
+    """The solver that ran, its modes, and whether it was the automatic choice."""
+    words = result.solver
+    if result.solver == "batched":
+        words += f" with {case.modes} modes" if case.modes else " with every mode"
+    if case.method_chosen:
+        words += " (solver.method = auto: the fastest solver that matches the reference)"
+    return words
 
 
 def _critical_speed(args) -> int:

@@ -31,13 +31,17 @@ def simulate(case: Case | dict | str | Path, *, keep_history: bool = False,
     """Run one vehicle–bridge simulation and return DAF, COP and the rest (SI units).
 
     ``[solver] method`` picks the solver: ``reference`` (trial and error), ``newton`` (CasADi)
-    or ``batched`` (the vectorised runtime, here with a batch of one). ``keep_history`` keeps
-    the state histories and the deflection and moment fields (``Result.history``,
-    ``Result.fields``) for the reference and Newton solvers; the batched runtime keeps the
-    mid-span histories only. ``progress``, if given, is called with the number of steps done
+    or ``batched`` (the vectorised runtime, here with a batch of one); ``auto``, the default,
+    the batched runtime with every mode where it takes the case (``case.fastest_method``).
+    ``keep_history`` keeps the state histories and the deflection and moment fields
+    (``Result.history``, ``Result.fields``) for the reference and Newton solvers, so it runs
+    an ``auto`` case on the reference solver; the batched runtime keeps the mid-span
+    histories only. ``progress``, if given, is called with the number of steps done
     since its last call (the CLI's progress bar).
     """
     case = as_case(case)
+    if keep_history and case.method_chosen and case.method == "batched":
+        case = case.with_method("reference")
     with threadpool_limits(limits=1, user_api="blas"):  # small products: see batched.py
         return dataclasses.replace(_simulate(case, keep_history, progress),
                                    warnings=case.warnings)

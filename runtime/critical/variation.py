@@ -10,8 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...modelgen.errors import InputError
-from ..batched_deck import local_moment_factor
-from ..case import Case
+from ..case import Case, fastest_method
 from ..events import Event
 from ..results import Result
 from ..simulate import simulate_many
@@ -77,7 +76,7 @@ def exact_case(case: Case) -> Case:
     """The case on the batched runtime with every mode (``solver.method = "batched"``, ``modes``
     None), which is the reference solver's discrete model; the case itself where that runtime
     does not take its stencils."""
-    if local_moment_factor(case.beam.stencil, case.beam.moment_stencil) is None:
+    if fastest_method(case.beam) != "batched":
         return case
     return dataclasses.replace(case, method="batched", modes=None)
 

@@ -1,0 +1,63 @@
+"""``solver.method = "auto"``, the default: the batched runtime with every mode where it takes
+the beam's stencils, the reference solver elsewhere and whenever the fields are kept."""
+
+import pytest
+from test_batched import STATIC, tolerance
+from vbigen.modelgen.errors import InputError
+from vbigen.runtime.case import case_from_dict
+from vbigen.runtime.cli import main
+from vbigen.runtime.simulate import simulate
+
+
+def raw(**solver):
+    return {"bridge": {"preset": "paper-15", "elements": 24},
+            "road": {"profile": "sine", "amplitude": 0.01, "wavelength": 5.0},
+            "vehicles": [{"model": "paper-truck", "speed": 22.0}],
+            "solver": {"steps_per_crossing": 300, **solver}}
+
+
+@pytest.mark.parametrize("solver", [{}, {"method": "auto"}])
+def test_auto_runs_the_batched_runtime_with_every_mode(solver):
+    case = case_from_dict(raw(**solver))
+    assert (case.method, case.modes, case.method_chosen) == ("batched", None, True)
+    chosen = simulate(case)
+    reference = simulate(case_from_dict(raw(method="reference")))
+    assert chosen.solver == "batched" and reference.solver == "reference"
+    assert chosen.daf == pytest.approx(reference.daf, rel=tolerance(reference.steps))
+    assert chosen.max_static_moment_n_m == pytest.approx(reference.max_static_moment_n_m,
+                                                         rel=STATIC)
+    assert chosen.cop == reference.cop
+
+
+def test_auto_runs_the_reference_where_the_batched_runtime_cannot():
+    seven = raw()
+    seven["bridge"]["stencil"] = 7  # the batched moment fields need D4 = D2²
+    assert case_from_dict(seven).method == "reference"
+
+
+def test_auto_keeps_the_fields_on_the_reference_solver():
+    result = simulate(raw(), keep_history=True)
+    assert result.solver == "reference"
+    assert result.history is not None and "moment_n_m" in result.fields
+
+
+@pytest.mark.parametrize("method", ["reference", "newton", "batched"])
+def test_a_named_solver_is_the_one_that_runs(method):
+    case = case_from_dict(raw(method=method))
+    assert (case.method, case.method_chosen) == (method, False)
+
+
+def test_modes_without_the_batched_solver_named_are_refused():
+    with pytest.raises(InputError) as refused:
+        case_from_dict(raw(modes=5))
+    assert refused.value.field == "solver.modes"
+
+
+def test_the_command_says_the_solver_was_chosen(tmp_path, capsys):
+    lines = ["[bridge]", 'preset = "paper-15"', "elements = 24", "[road]",
+             'profile = "smooth"', "[[vehicles]]", 'model = "paper-truck"', "speed = 22.0",
+             "[solver]", "steps_per_crossing = 300"]
+    path = tmp_path / "case.toml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    assert main(["simulate", str(path)]) == 0
+    assert "solver: batched with every mode (solver.method = auto" in capsys.readouterr().out

@@ -30,8 +30,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse
 
 from ..generated import fd_stencils
 from ..modelgen.grid import BEAM_STENCILS, MOMENT_STENCILS
@@ -371,6 +369,8 @@ class ModalDeck(Deck):
     else over every node (``full_fields``)."""
 
     def __init__(self, beam, modes: int):
+        import scipy.linalg  # here: the sine deck needs no SciPy
+
         shapes = np.array(beam.modal_shapes)[:, :modes]
         super().__init__(beam, modes, beam.moment_matrix() @ shapes,
                          beam.curvature_matrix() @ shapes)
@@ -491,6 +491,8 @@ class ModalDeck(Deck):
         """Σ_a F_ak (wl_a kernel[i_a] + wr_a kernel[i_a + 1]) for each row and load set k of
         loads (B, A, K): (B, K, n), a sparse (B·K × n) by dense product whose rows are each
         summed in the order of their loads, whatever the number of rows."""
+        import scipy.sparse  # here: the sine deck needs no SciPy
+
         B, A, K = loads.shape
         nodes = np.concatenate([i, i + 1], axis=1)                                # (B, 2A)
         weights = np.concatenate([wl[..., None] * loads, wr[..., None] * loads], axis=1)

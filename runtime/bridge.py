@@ -23,7 +23,6 @@ from functools import cached_property, lru_cache
 from numbers import Integral
 
 import numpy as np
-import scipy.linalg
 
 from ..generated import fd_stencils
 from ..modelgen.errors import InputError, require_keys, require_number
@@ -524,6 +523,8 @@ class Beam:
 
     def static_deflection(self, x_m, force_n) -> np.ndarray:
         """Deflections y (m, upward) at the unknowns solving K y = f for downward forces."""
+        import scipy.linalg  # here: a batched run on the sine basis needs no SciPy
+
         return scipy.linalg.cho_solve(self.stiffness_factor, self.load_vector(x_m, force_n))
 
     def static_moment(self, x_m, force_n) -> np.ndarray:
@@ -560,6 +561,8 @@ class Beam:
 
 @lru_cache(maxsize=4)
 def _stiffness_factor(beam: Beam):
+    import scipy.linalg  # here: a batched run on the sine basis needs no SciPy
+
     K = beam.stiffness_matrix()
     K[beam.pinned, beam.pinned] = np.abs(np.diag(K)).max()
     return scipy.linalg.cho_factor(K)
@@ -567,6 +570,8 @@ def _stiffness_factor(beam: Beam):
 
 @lru_cache(maxsize=4)
 def _moment_influence(beam: Beam) -> np.ndarray:
+    import scipy.linalg  # here: a batched run on the sine basis needs no SciPy
+
     return _readonly(beam.moment_matrix() @ scipy.linalg.cho_solve(
         beam.stiffness_factor, np.eye(beam.n_unknowns)))
 
@@ -577,6 +582,8 @@ def _reaction_influence(beam: Beam) -> np.ndarray:
     if beam.is_simple:  # the lever rule, which the hinged span's equilibrium keeps exactly
         x = np.arange(N + 1) * dx
         return _readonly(np.stack([1 - x / beam.span_m, x / beam.span_m]))
+    import scipy.linalg  # here: a batched run on the sine basis needs no SciPy
+
     loads = np.zeros((beam.n_unknowns, N + 1))
     moving = np.flatnonzero(beam.moving_nodes)
     loads[moving - lay.first, moving] = -1 / dx
@@ -615,6 +622,8 @@ def _beam_modes(beam: Beam) -> tuple[np.ndarray, np.ndarray]:
         symbol = _symbol(*BEAM_STENCILS[beam.stencil])(np.pi * n / beam.elements)
         return (_readonly(beam.flexural_rigidity_n_m2 / beam.dx_m ** 4 * symbol),
                 _readonly(shapes))
+    import scipy.linalg  # here: a batched run on the sine basis needs no SciPy
+
     free = ~beam.pinned
     scale = 1 / np.sqrt(beam.mass_vector_kg_m[free])
     K = beam.stiffness_matrix()[np.ix_(free, free)] * scale[:, None] * scale[None, :]

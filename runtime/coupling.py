@@ -33,7 +33,6 @@ from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg
 
 from .bridge import Beam
 from .events import Event
@@ -147,6 +146,8 @@ class CoupledSystem:
 
     @cached_property
     def beam_factor(self):
+        import scipy.linalg  # here: the batched runtime does not factorise the coupled system
+
         mass = np.diag(self.beam.mass_vector_kg_m)
         return scipy.linalg.cho_factor(self._effective(mass, self.beam_damping,
                                                        self.beam_stiffness))
@@ -155,6 +156,8 @@ class CoupledSystem:
     def vehicle_factor(self):
         if not self.n_dofs:
             return None
+        import scipy.linalg  # here: the batched runtime does not factorise the coupled system
+
         return scipy.linalg.cho_factor(self._effective(self.vehicle_mass, self.vehicle_damping,
                                                        self.vehicle_stiffness))
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from .bridge import on_span
 from .coupling import CoupledSystem
@@ -300,6 +299,8 @@ def static_moment_fields(system: CoupledSystem, t_s: np.ndarray, mask=None) -> n
 def static_deflection_fields(system: CoupledSystem, t_s: np.ndarray) -> np.ndarray:
     """Quasi-static downward deflections (n_t, N-1), m, of the static axle loads at the times
     t: K⁻¹ applied to their nodal loads (DESIGN §1.8)."""
+    import scipy.linalg  # here: the batched runtime's static fields come without SciPy
+
     loads = static_nodal_loads(system, t_s)
     return -scipy.linalg.cho_solve(system.beam.stiffness_factor, loads.T).T
 

@@ -10,7 +10,6 @@ from threadpoolctl import threadpool_limits
 from ..modelgen.errors import InputError
 from .case import Case, case_from_dict, load_case
 from .coupling import CoupledSystem
-from .reference import simulate_reference
 from .results import Result, evaluate
 
 
@@ -58,6 +57,8 @@ def _simulate(case: Case, keep_history: bool, progress) -> Result:
 
         history = simulate_newton(system, case.times_s, progress)
     else:
+        from .reference import simulate_reference
+
         history = simulate_reference(system, case.times_s, progress)
     return evaluate(system, history, dt_rule=case.dt_rule, solver=case.method,
                     keep_history=keep_history)

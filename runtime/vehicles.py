@@ -17,7 +17,6 @@ from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg
 
 from ..modelgen.builtin_models import builtin_names, builtin_text, module_name, text_digest
 from ..modelgen.definiteness import definiteness
@@ -168,9 +167,10 @@ class VehicleModel:
         """Undamped natural frequencies on a rigid road, ascending (Hz)."""
         if not self.dofs:
             return np.zeros(0)
-        eigenvalues = scipy.linalg.eigh(self.stiffness_matrix, self.mass_matrix,
-                                        eigvals_only=True)
-        return np.sqrt(eigenvalues) / (2 * np.pi)
+        # K φ = ω² M φ as the symmetric L⁻¹ K L⁻ᵀ, M = L Lᵀ (M is positive definite)
+        lower = np.linalg.cholesky(self.mass_matrix)
+        reduced = np.linalg.solve(lower, np.linalg.solve(lower, self.stiffness_matrix).T)
+        return np.sqrt(np.linalg.eigvalsh(reduced)) / (2 * np.pi)
 
     def _check_bounds(self, values: dict, overrides: dict, field: str) -> None:
         """The description's ranges (mass > 0, damping ≥ 0, …) hold for the new values."""

@@ -89,11 +89,13 @@ def test_importing_vbigen_loads_nothing_heavy(tmp_path):
     assert done.stdout.strip() == "[]"
 
 
-def test_the_default_simulation_imports_neither_sympy_nor_casadi(tmp_path):
+def test_the_default_simulation_imports_neither_sympy_nor_casadi_nor_scipy(tmp_path):
     """`vbigen simulate` of the built-in case runs on the committed modules alone: SymPy is for
-    deriving a description, CasADi for the critical-speed search."""
+    deriving a description, CasADi for the critical-speed search, SciPy for the factorised
+    solvers and the modes of beams other than the simple span (its sine basis needs none)."""
     code = ("import sys\nfrom vbigen.runtime import cli\ncli.main(['simulate'])\n"
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in {'sympy', 'casadi'}))")
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "{'sympy', 'casadi', 'scipy'}))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           cwd=tmp_path, check=True)
     assert done.stdout.splitlines()[-1] == "[]"

@@ -59,6 +59,22 @@ def test_every_builtin_loads_from_its_committed_module(name, private_cache):
     assert not private_cache.exists()              # built-ins never touch the cache
 
 
+@pytest.mark.parametrize("name", builtin_names())
+def test_natural_frequencies_solve_the_generalised_eigenproblem(name):
+    """ω² of K φ = ω² M φ, by the Cholesky reduction, as SciPy's generalised solver finds
+    them: both backward stable, so they agree to rounding of the largest (M is well
+    conditioned: its eigenvalues within a few decades)."""
+    import scipy.linalg
+
+    vehicle = load_vehicle(name)
+    if not vehicle.dofs:
+        return
+    expected = np.sqrt(scipy.linalg.eigh(vehicle.stiffness_matrix, vehicle.mass_matrix,
+                                         eigvals_only=True)) / (2 * np.pi)
+    ours = vehicle.natural_frequencies_hz
+    assert np.abs(ours - expected).max() <= 1e-9 * expected.max()
+
+
 def test_rigid_contact_flags():
     assert load_vehicle("moving-force").rigid_contact.tolist() == [True]
     assert load_vehicle("moving-mass-convective").convective.tolist() == [True]

@@ -1,0 +1,71 @@
+"""The figures of the speed goals, in one run: critical speed against sweeps, one crossing,
+the paper study and its cost per scenario-step.
+
+    python bench/speed.py [--skip-study] [--workers N]
+
+1. ``vbigen critical-speed``'s search on the paper truck, ``paper-15``, smooth road, Newmark,
+   4000 steps per crossing, 30–60 m/s, against the 0.5 m/s sweep and a 0.1 m/s sweep
+   (``bench/critical_speed.py``'s smooth case): wall time, simulations, CIS, objective.
+2. ``vbigen simulate`` of the built-in default case as a user runs it: a new interpreter each
+   time (wall time including its start and imports, best of ``REPEATS``), and the DAF of the
+   automatic solver choice against the reference solver's, in this process.
+3. ``vbigen study paper`` (the full grid, into a temporary directory): wall time, runs,
+   scenario-steps and the worker time per scenario-step (running phase × workers /
+   scenario-steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from importlib.resources import files
+from pathlib import Path
+
+from critical_speed import bench as critical_speed_bench
+from vbigen.runtime.simulate import as_case, simulate
+from vbigen.runtime.studies.paper import WORKERS, run_study
+
+REPEATS = 3
+
+
+def one_crossing() -> None:
+    walls = []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        subprocess.run([Path(sys.executable).parent / "vbigen", "simulate"], check=True,
+                       stdout=subprocess.DEVNULL)
+        walls.append(time.perf_counter() - start)
+    chosen = as_case(files("vbigen.runtime").joinpath("default_case.toml"))
+    automatic, reference = simulate(chosen), simulate(chosen.with_method("reference"))
+    print(f"\nvbigen simulate (default case, {automatic.steps} steps): wall "
+          f"{min(walls):.2f} s best of {REPEATS} ({', '.join(f'{w:.2f}' for w in walls)}), "
+          f"solver {automatic.solver}; DAF {automatic.daf:.10f} against the reference's "
+          f"{reference.daf:.10f}: {automatic.daf / reference.daf - 1:+.2e} relative")
+
+
+def study(workers: int) -> None:
+    with tempfile.TemporaryDirectory() as scratch:
+        t = run_study(scratch, quick=False, workers=workers, progress=False,
+                      echo=lambda _text: None).timing
+    per_step_us = t.simulate_s * t.workers / t.scenario_steps * 1e6
+    print(f"\nvbigen study paper (full grid, {t.workers} workers): wall {t.wall_s:.1f} s, "
+          f"{t.runs_total} runs, {t.scenario_steps} scenario-steps, "
+          f"{per_step_us:.2f} µs of worker time per scenario-step")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--skip-study", action="store_true", help="leave out the study")
+    parser.add_argument("--workers", type=int, default=WORKERS, help="the study's workers")
+    args = parser.parse_args()
+    critical_speed_bench("smooth", full=False)
+    one_crossing()
+    if not args.skip_study:
+        study(args.workers)
+
+
+if __name__ == "__main__":
+    main()

@@ -15,6 +15,11 @@ from importlib.resources import files
 DESCRIPTIONS = files("vbigen.modelgen.vehicles")
 
 
+MOVING_FORCE_SUFFIX = "-as-forces"
+"""The name's suffix of a vehicle's variant with its moving masses as moving forces; the
+built-ins' variants are committed beside them."""
+
+
 def builtin_names() -> list[str]:
     """Names of the vehicle descriptions shipped with the package."""
     return list(_builtin_names())

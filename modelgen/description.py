@@ -38,7 +38,7 @@ from pathlib import Path
 
 import sympy
 
-from .builtin_models import builtin_names, builtin_text, text_digest
+from .builtin_models import MOVING_FORCE_SUFFIX, builtin_names, builtin_text, text_digest
 from .errors import InputError, require_keys, require_number
 from .expressions import NAMES, parse_field
 from .tomlfile import read_toml
@@ -132,6 +132,19 @@ class VehicleDescription:
 
     def symbol(self, name: str) -> sympy.Symbol:
         return sympy.Symbol(name, real=True)
+
+    @property
+    def has_moving_masses(self) -> bool:
+        """Whether an axle carries a moving mass (eqs 4–5)."""
+        return any(a.inertia != "none" for a in self.axles)
+
+    def as_moving_forces(self) -> VehicleDescription:
+        """The same vehicle with every moving mass a moving force of the same weight (eq 3),
+        named ``<name>{MOVING_FORCE_SUFFIX}``; a built-in's variant keeps its text's digest."""
+        return replace(self, name=f"{self.name}{MOVING_FORCE_SUFFIX}",
+                       source=f"{self.source}, as moving forces",
+                       summary=f"{self.summary}; its moving masses as moving forces",
+                       axles=tuple(replace(a, inertia="none") for a in self.axles))
 
 
 class _Reader:

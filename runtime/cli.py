@@ -25,9 +25,13 @@ def _generate(args) -> int:
     directory = Path(args.output) if args.output else (
         _checkout_generated() if args.builtins else Path("."))
     for source in sources:
-        ir = to_ir(derive(load_description(source)))
-        path = write_module(ir, directory)
-        print(f"{path}  ({ir.name}, {len(ir.dofs)} DOF, structure {ir.structure_hash})")
+        description = load_description(source)
+        variants = [description] + ([description.as_moving_forces()] if args.builtins
+                                    and description.has_moving_masses else [])
+        for variant in variants:  # a built-in's moving-force variant is committed beside it
+            ir = to_ir(derive(variant))
+            path = write_module(ir, directory)
+            print(f"{path}  ({ir.name}, {len(ir.dofs)} DOF, structure {ir.structure_hash})")
     if args.builtins:
         from ..modelgen.ir import stencil_irs
 

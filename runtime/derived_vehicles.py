@@ -1,4 +1,4 @@
-"""Vehicles that are not built in: a description file, a dict, a built-in as moving forces.
+"""Vehicles that are not built in: a description file, a dict, and their moving-force variants.
 
 Each is parsed and derived with SymPy (``modelgen``), rendered, and cached by the hash of its
 intermediate form and the generator version (``$VBIGEN_CACHE``, default ``~/.cache/vbigen``),
@@ -11,7 +11,6 @@ from __future__ import annotations
 import importlib.util
 import os
 import sys
-from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
 
@@ -27,14 +26,6 @@ def read_description(source: str | Path | dict) -> VehicleDescription:
     if isinstance(source, dict):
         return parse_description(source, "<memory>")
     return load_description(source)
-
-
-def as_moving_forces(description: VehicleDescription) -> VehicleDescription:
-    """The same vehicle with every moving mass (eqs 4–5) a moving force of the same weight."""
-    d = description
-    return replace(d, name=f"{d.name}-as-forces", source=f"{d.source}, as moving forces",
-                   summary=f"{d.summary}; its moving masses as moving forces", digest="",
-                   axles=tuple(replace(a, inertia="none") for a in d.axles))
 
 
 def cache_directory() -> Path:

@@ -18,7 +18,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..modelgen.builtin_models import builtin_names, builtin_text, module_name, text_digest
+from ..modelgen.builtin_models import (
+    MOVING_FORCE_SUFFIX,
+    builtin_names,
+    builtin_text,
+    module_name,
+    text_digest,
+)
 from ..modelgen.definiteness import definiteness
 from ..modelgen.errors import InputError, require_number
 
@@ -102,10 +108,12 @@ class VehicleModel:
         (eq 3), parameters kept: the comparison that shows what the inertia adds."""
         if not np.any(self.rigid_mass > 0):
             return self
+        if self.description is None:  # a built-in: its committed variant
+            return VehicleModel(committed_module(self.name, MOVING_FORCE_SUFFIX),
+                                self.parameter_values)
         from . import derived_vehicles as derived
 
-        forces = derived.as_moving_forces(self.description
-                                          or derived.read_description(self.name))
+        forces = self.description.as_moving_forces()
         return VehicleModel(derived.generated_module(forces), self.parameter_values, forces)
 
     @property
@@ -228,9 +236,10 @@ def _load(model: str | tuple[str, int, int]) -> VehicleModel:
     return VehicleModel.at_defaults(derived.generated_module(description), description)
 
 
-def committed_module(name: str) -> ModuleType:
-    """The committed module of a built-in model, refused if its description changed since."""
-    module = importlib.import_module(f"vbigen.generated.{module_name(name)}")
+def committed_module(name: str, variant: str = "") -> ModuleType:
+    """The committed module of a built-in model (or of its ``variant``, a name suffix such as
+    MOVING_FORCE_SUFFIX), refused if its description changed since."""
+    module = importlib.import_module(f"vbigen.generated.{module_name(name + variant)}")
     if module.DESCRIPTION_DIGEST != text_digest(builtin_text(name)):
         raise InputError(f"model {name}", module.__name__,
                          "a generated module that matches its description (regenerate it "

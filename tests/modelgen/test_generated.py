@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 import sympy
 from strategies import derived, given_vehicles, random_values, symbol_values
+from vbigen.modelgen.builtin_models import MOVING_FORCE_SUFFIX
 from vbigen.modelgen.description import builtin_names, load_description, parse_description
 from vbigen.modelgen.ir import MATRICES, VECTORS, ModelIR, to_ir
 from vbigen.modelgen.mechanics import derive, numeric, static_axle_loads
@@ -43,9 +44,24 @@ SOLVE_RTOL = 1e-12
 _counter = itertools.count()
 
 
+def committed_description(name: str):
+    """The description of a committed module: a built-in, or a built-in's moving-force
+    variant (``<name>-as-forces``)."""
+    if name.endswith(MOVING_FORCE_SUFFIX):
+        return load_description(name.removesuffix(MOVING_FORCE_SUFFIX)).as_moving_forces()
+    return load_description(name)
+
+
+COMMITTED = [variant for name in builtin_names() for variant in
+             [name] + ([name + MOVING_FORCE_SUFFIX] if load_description(name).has_moving_masses
+                       else [])]
+"""The models of the committed modules: every built-in, and the built-ins' moving-force
+variants (what ``without_inertia`` runs them as)."""
+
+
 @functools.cache
 def builtin_model(name: str):
-    return derive(load_description(name))
+    return derive(committed_description(name))
 
 
 def builtin_ir(name: str) -> ModelIR:
@@ -80,7 +96,7 @@ def builtin_raw(name: str) -> dict:
 # --- (a) the committed modules ------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", builtin_names())
+@pytest.mark.parametrize("name", COMMITTED)
 def test_committed_module_is_what_the_generator_writes(name):
     path = GENERATED / f"{module_name(name)}.py"
     assert path.is_file(), f"{path} is missing: run `vbigen generate --builtins`"
@@ -95,7 +111,7 @@ def test_every_committed_vehicle_module_is_a_builtin():
     vehicles = {p.stem for p in GENERATED.glob("*.py")
                 if (ast.get_docstring(ast.parse(p.read_text())) or "").startswith(
                     "Vehicle model `")}
-    assert vehicles == {module_name(n) for n in builtin_names()}
+    assert vehicles == {module_name(n) for n in COMMITTED}
 
 
 # --- (b) intermediate form and structure hash ----------------------------------------------------
@@ -240,7 +256,8 @@ def test_rendered_module_matches_the_sympy_expressions(case, tmp_path_factory):
         module.stiffness_matrix(single[:-1])
 
 
-@pytest.mark.parametrize("name", ["paper-truck", "quarter-car", "sprung-mass", "moving-mass"])
+@pytest.mark.parametrize("name", ["paper-truck", "quarter-car", "sprung-mass", "moving-mass",
+                                  "moving-mass-as-forces"])
 def test_committed_module_matches_the_sympy_expressions(name):
     model = builtin_model(name)
     module = import_path(GENERATED / f"{module_name(name)}.py")
@@ -302,7 +319,7 @@ def check_header(text: str, ir: ModelIR) -> None:
     assert set(constants["UNITS"]) == set(ir.parameters) and constants["UNITS"]["g"] == "m/s^2"
 
 
-@pytest.mark.parametrize("name", builtin_names())
+@pytest.mark.parametrize("name", COMMITTED)
 def test_committed_header_names_source_and_hash(name):
     check_header((GENERATED / f"{module_name(name)}.py").read_text(), builtin_ir(name))
 
@@ -334,7 +351,7 @@ def imported_modules(text: str) -> set[str]:
     return names
 
 
-@pytest.mark.parametrize("name", builtin_names())
+@pytest.mark.parametrize("name", COMMITTED)
 def test_committed_module_imports_only_numpy(name):
     assert imported_modules((GENERATED / f"{module_name(name)}.py").read_text()) == {"numpy"}
 
@@ -352,7 +369,7 @@ def test_rendered_header_names_source_and_hash(case):
 def test_committed_modules_load_without_the_generator():
     """In a fresh interpreter, executing every committed module pulls in neither SymPy, Jinja2,
     SciPy nor vbigen itself."""
-    paths = [str(GENERATED / f"{module_name(n)}.py") for n in builtin_names()]
+    paths = [str(GENERATED / f"{module_name(n)}.py") for n in COMMITTED]
     script = (
         "import importlib.util, sys\n"
         f"for i, path in enumerate({paths!r}):\n"

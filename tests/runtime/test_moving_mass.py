@@ -176,6 +176,26 @@ def test_simulate_prints_the_moving_force_daf_beside(tmp_path, capsys):
     assert summary["units"]["daf_moving_force"] == "1"
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_a_builtin_moving_mass_compares_with_its_committed_moving_force_variant(model):
+    """The moving-force comparison of a built-in runs its committed variant (no SymPy in the
+    run), which carries the built-in's parameters and its moving masses' weights."""
+    import subprocess
+    import sys
+
+    code = ("import json, sys\nfrom vbigen.runtime.vehicles import load_vehicle\n"
+            f"mass = load_vehicle({model!r}, {{'mass': 2e4}})\n"
+            "forces = mass.without_inertia()\n"
+            "print(json.dumps([forces.module.__name__, list(forces.static_axle_loads_n),"
+            " list(mass.static_axle_loads_n), bool(forces.rigid_mass.any()),"
+            " sorted({m.split('.')[0] for m in sys.modules} & {'sympy', 'casadi'})]))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)
+    module, forces, loads, inertial, heavy = json.loads(done.stdout)
+    assert module == f"vbigen.generated.{model.replace('-', '_')}_as_forces"
+    assert forces == loads and not inertial and heavy == []
+
+
 def test_the_critical_speed_search_refuses_moving_masses():
     from vbigen.modelgen.errors import InputError
     from vbigen.runtime.critical.speed import critical_speed

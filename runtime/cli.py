@@ -339,7 +339,7 @@ def _describe_search(path, found, case, table4: dict | None) -> str:
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="vbigen", description="Vehicle-bridge interaction: "
                                   "trucks crossing finite-difference beams (SI units).")
-    top.add_argument("--version", action="version", version=f"vbigen {_version()}")
+    top.add_argument("--version", action=_Version, help="show the version and exit")
     commands = top.add_subparsers(dest="command", required=True)
 
     generate = commands.add_parser("generate", help="write the NumPy module of a vehicle")
@@ -430,6 +430,18 @@ def parser() -> argparse.ArgumentParser:
     critical.add_argument("--json", action="store_true", help="print one JSON object")
     critical.set_defaults(run=_critical_speed)
     return top
+
+
+class _Version(argparse.Action):
+    """``--version``, looked up only when asked: importlib.metadata takes a noticeable part of
+    a short command's start."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.exit(message=f"vbigen {_version()}\n")
 
 
 def _version() -> str:

@@ -441,7 +441,8 @@ class _Version(argparse.Action):
         super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
 
     def __call__(self, parser, namespace, values, option_string=None):
-        parser.exit(message=f"vbigen {_version()}\n")
+        print(f"vbigen {_version()}")
+        parser.exit()
 
 
 def _version() -> str:

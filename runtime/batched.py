@@ -277,10 +277,10 @@ def simulate_batch(cases: list[Case], *, midspan: bool = True) -> list[Result]:
         return _simulate_batch(cases, midspan)
 
 
-def _prepared(stepper, prepared, rows, scheme, h, dt, st: _Stack):
+def _prepared(stepper, prepared, rows, scheme, h, dt, dx, st: _Stack):
     """The step's constants with those of scenarios ``rows`` made for their new step lengths
-    h = θΔt, Δt (the others kept)."""
-    new = stepper.prepare(scheme, h[rows], dt[rows], st.mu[rows], st.c[rows], st.k[rows],
+    h = θΔt, Δt (the others kept); dx the element (m)."""
+    new = stepper.prepare(scheme, h[rows], dt[rows], dx, st.mu[rows], st.c[rows], st.k[rows],
                           st.kt[rows], st.ct[rows], _take(st.vehicles, rows), st.P0[rows],
                           st.rates)
     if prepared is None:
@@ -292,9 +292,18 @@ def _prepared(stepper, prepared, rows, scheme, h, dt, st: _Stack):
 COMPACT_FRACTION = 1 / 8
 """The batch drops its finished scenarios once they are this share of those running."""
 KINEMATICS_CHUNK = 8
-"""Steps whose axle kinematics are computed in one vectorised call (they need no state): 8
-steps of a few hundred scenarios keep the temporaries in cache (longer chunks ran slower per
-step on this project's machine)."""
+"""Steps whose axle kinematics, fixed-point rounds and records are computed in one vectorised
+call (they need no state, or only the chunk's): 8 steps of a few hundred scenarios keep the
+temporaries in cache (longer chunks ran slower per step on this project's machine). A chunk
+also ends where a scenario's step length changes, so that its steps share their constants."""
+
+
+def _chunk_stop(dts: np.ndarray, first: int, steps: int) -> int:
+    """The step after the chunk that starts at step ``first``: at most KINEMATICS_CHUNK steps,
+    none past ``steps``, all of each scenario's step length at ``first`` (``dts`` (B, S))."""
+    window = dts[:, first - 1:min(first - 1 + KINEMATICS_CHUNK, steps)]
+    differs = (window != window[:, :1]).any(axis=0)
+    return first + (int(np.argmax(differs)) if differs.any() else window.shape[1])
 
 
 def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
@@ -331,16 +340,17 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
         return tuple(None if part is None else part[j] for part in chunk)
 
     # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
-    k0 = at(kinematics(st.times[None, :, :1])[0], 0)
+    k0 = kinematics(st.times[None, :, :1])[0]
     state, forces = stepper.initial_state(beam.dx_m, st.mu, st.P0, st.kt, st.ct, st.uplift,
-                                          st.vehicles, k0, st.mass, travel)
+                                          st.vehicles, at(k0, 0), st.mass, travel)
     steps = int(st.steps.max())
     record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan,
                        np.array([deck.deflection_scale(s.beam) for s in systems]))
-    record(0, state[0], forces, k0, np.zeros(B, int))
+    record(0, state[0][None], forces[None], k0[0], np.zeros((1, B), int))
     dts = np.stack([step_lengths(t) for t in st.times])
     dt, prepared = np.full((B, 1), np.nan), None
-    for first in range(1, steps + 1, KINEMATICS_CHUNK):
+    first = 1
+    while first <= steps:
         done = cur.steps < first
         if done.sum() >= max(1, len(alive) * COMPACT_FRACTION):  # leave the finished out
             keep = np.flatnonzero(~done)
@@ -349,21 +359,25 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
             roads = _Roads([systems[b] for b in alive])
             dts, dt, prepared, state, forces = _take((dts, dt, prepared, state, forces), keep)
             record.running(alive)
-        chunk = range(first, min(first + KINEMATICS_CHUNK, steps + 1))
+        changed = np.flatnonzero(dts[:, first - 1] != dt[:, 0])
+        if len(changed):  # new step lengths: their scenarios' constants
+            dt = dts[:, first - 1:first]
+            prepared = _prepared(stepper, prepared, changed, scheme, scheme.theta * dt, dt,
+                                 beam.dx_m, cur)
+        chunk = range(first, _chunk_stop(dts, first, steps))
         starts = cur.times[:, first - 1:chunk.stop - 1]
-        ahead, ahead_x = kinematics(
-            (starts + scheme.theta * dts[:, first - 1:chunk.stop - 1]).T[..., None])
+        ahead, ahead_x = kinematics((starts + scheme.theta * dt).T[..., None])
         ends, _ = kinematics(cur.times[:, first:chunk.stop].T[..., None])  # the grid's t_{n+1}
+        rounds = batched_step.fixed_point_rounds(
+            prepared, ahead, None if st.masses is None else (st.masses, cur.mass, travel))
+        beams = np.empty((len(chunk), *state[0].shape))
+        kept_forces = np.empty((len(chunk), *forces.shape))
+        kept_iterations = np.empty((len(chunk), len(alive)), int)
         for j, step in enumerate(chunk):
-            changed = np.flatnonzero(dts[:, step - 1] != dt[:, 0])
-            if len(changed):  # new step lengths: their scenarios' constants
-                dt = dts[:, step - 1:step]
-                prepared = _prepared(stepper, prepared, changed, scheme,
-                                     scheme.theta * dt, dt, cur)
-            k = at(ahead, j)
-            state, forces, iterations = stepper.step(prepared, state, k, cur.P0, cur.kt,
-                                                     cur.ct, beam.dx_m, cur.uplift, forces > 0,
-                                                     cur.mass, travel)
+            state, forces, iterations = stepper.step(prepared, state, at(ahead, j), cur.P0,
+                                                     cur.kt, cur.ct, beam.dx_m, cur.uplift,
+                                                     forces > 0, at(rounds, j), cur.mass,
+                                                     travel)
             if iterations.max() > batched_step.MAX_ACTIVE_SET_ITERATIONS:
                 b = int(np.argmax(iterations))
                 axle = int(np.argmax(forces[b] <= 0))
@@ -373,9 +387,10 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
                     f" ({describe_axle(systems[alive[b]], axle)}, x = "
                     f"{ahead_x[j, b, axle]:.4g} m): it kept changing after "
                     f"{batched_step.MAX_ACTIVE_SET_ITERATIONS} iterations")
-            k = at(ends, j)
-            forces = forces_now(state, k)
-            record(step, state[0], forces, k, iterations)
+            forces = forces_now(state, at(ends, j))
+            beams[j], kept_forces[j], kept_iterations[j] = state[0], forces, iterations
+        record(first, beams, kept_forces, ends[0], kept_iterations)
+        first = chunk.stop
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
 
@@ -450,20 +465,18 @@ class _Recorder:
         self.rows = slice(None) if len(rows) == len(self.st.steps) else rows
         self.moment_factor, self.static_factor = self.st.m[rows], self.static_part[rows]
 
-    def __call__(self, step, beam, forces, k, iterations):
-        """Keep step ``step`` of the running scenarios; ``beam`` is their [q, q̇, q̈]
-        (B, 3, J)."""
-        rows, q = self.rows, beam[:, 0]
-        self._keep_responses(step, beam)
-        self.modal[step, rows] = self.moment_factor * (
-            q + np.matmul(forces[:, None, :], k[0])[:, 0] * self.static_factor)
-        self.forces[step, rows] = forces
-        self.iterations[step, rows] = iterations
+    def __call__(self, first, beam, forces, psi, iterations):
+        """Keep the steps from ``first`` on of the running scenarios: ``beam`` their [q, q̇, q̈]
+        (K, B, 3, J), ``forces`` (K, B, A) with the modes at the axles ψ (K, B, A, J), and
+        ``iterations`` (K, B)."""
+        steps, rows, q = slice(first, first + len(beam)), self.rows, beam[:, :, 0]
+        self.acceleration[steps, rows] = beam[:, :, 2]
+        self.modal[steps, rows] = self.moment_factor * (
+            q + np.matmul(forces[..., None, :], psi)[..., 0, :] * self.static_factor)
+        self.forces[steps, rows] = forces
+        self.iterations[steps, rows] = iterations
         if self.deflection is not None:
-            self.deflection[step, rows] = self.deck.at_node(q, self.mid)
-
-    def _keep_responses(self, step, beam) -> None:
-        self.acceleration[step, self.rows] = beam[:, 2]
+            self.deflection[steps, rows] = self.deck.at_node(q, self.mid)
 
     def _positions(self, s, b):
         """The axles' x (m) at steps s of scenarios b (arrays of one shape): (..., A)."""

@@ -83,7 +83,7 @@ class Deck:
         self.n = beam.n_unknowns
         self.shapes = np.ascontiguousarray(np.array(beam.modal_shapes)[:, :modes])   # (n, J)
         self.moment_shapes = np.ascontiguousarray(moment_shapes)                      # (n, J)
-        self.interpolation = self._interpolation(self.shapes)                     # (2J, N + 1)
+        self.interpolation = self._interpolation(self.shapes)                     # (N + 1, 2J)
         self.curvature_interpolation = self._interpolation(curvature_shapes)
         self.x = np.array(beam.node_positions_m)                                     # (n,)
         # Σ_q R_s(x_q) (m_q/μ) Φ_j(x_q): each mode's share of each support's reaction
@@ -95,35 +95,36 @@ class Deck:
         self.spans = tuple(slice(int(u[0]), int(u[-1]) + 1) for u in beam.span_unknowns)
 
     def _interpolation(self, shapes: np.ndarray) -> np.ndarray:
-        """(2J, N + 1): at column n = 0..N−1 the J shapes at node n (rows < J) and their rise to
-        node n + 1 (rows ≥ J), zero at the nodes that do not move (rigid supports, as
-        ``Beam.point_weights``); column N is zero, for points off the deck."""
+        """(N + 1, 2J): at row n = 0..N−1 the J shapes at node n (columns < J) and their rise
+        to node n + 1 (columns ≥ J), zero at the nodes that do not move (rigid supports, as
+        ``Beam.point_weights``); row N is zero, for points off the deck. A point's row is one
+        contiguous read."""
         lay, N = self.beam.layout, self.beam.elements
         nodal = np.zeros((self.modes, N + 1))
         nodal[:, lay.first:lay.last + 1] = np.where(self.beam.pinned, 0.0, shapes.T)
-        return np.concatenate([np.concatenate([nodal[:, :-1], np.diff(nodal, axis=1)]),
-                               np.zeros((2 * self.modes, 1))], axis=1)
+        return np.ascontiguousarray(np.concatenate([
+            np.concatenate([nodal[:, :-1], np.diff(nodal, axis=1)]),
+            np.zeros((2 * self.modes, 1))], axis=1).T)
 
     def at_points(self, x_m: np.ndarray, slopes: bool, curvatures: bool = False):
         """ψ_j = Φ_j(x) of the integrated modes at points x (..., J), linear between nodes;
         with ``slopes`` dψ_j/dx in 1/m, with ``curvatures`` the modes' y'' interpolated
         likewise (else None); all zero off the deck."""
         node, xi, on_span = self.beam.element_at(x_m)
-        column = np.where(on_span, node, self.beam.elements)
-        psi, rise = self._interpolate(self.interpolation, column, xi)
-        kappa = (self._interpolate(self.curvature_interpolation, column, xi)[0]
-                 if curvatures else None)
-        return (psi, np.ascontiguousarray(np.moveaxis(rise, 0, -1)) / self.dx if slopes
-                else None, kappa)
+        row = np.where(on_span, node, self.beam.elements)
+        psi, rise = self._interpolate(self.interpolation, row, xi)
+        kappa = self._interpolate(self.curvature_interpolation, row, xi)[0] if curvatures \
+            else None
+        return psi, rise / self.dx if slopes else None, kappa
 
-    def _interpolate(self, table, column, xi):
-        """The values at the points (..., J), modes last and contiguous as the step reads
-        them, and their rise over the element (J, ...)."""
-        columns = table.take(column, axis=1)
-        rise = columns[self.modes:]
-        value = rise * xi
-        value += columns[:self.modes]
-        return np.ascontiguousarray(np.moveaxis(value, 0, -1)), rise
+    def _interpolate(self, table, row, xi):
+        """The values at the points (..., J), modes last as the step reads them, and their
+        rise over the element (..., J)."""
+        rows = table.take(row, axis=0)
+        rise = rows[..., self.modes:]
+        value = rise * xi[..., None]
+        value += rows[..., :self.modes]
+        return value, rise
 
     def at_node(self, coefficients: np.ndarray, node: int) -> np.ndarray:
         """Σ_j≤J c_j Φ_j at one node, (..., J) → (...), summed the same way whatever the

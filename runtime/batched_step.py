@@ -86,15 +86,15 @@ class BatchStep:
         moving masses all three, q_θ, q̇_θ, q̈_θ."""
         return 3 if self.masses is not None else 1 + rates
 
-    def prepare(self, scheme, h, dt, mu, c, k, kt, ct, vehicles, P0, rates):
+    def prepare(self, scheme, h, dt, dx, mu, c, k, kt, ct, vehicles, P0, rates):
         """Constants of a step length: the transitions of the modes (f = −p) and of each
         vehicle slot (f = Wᵀ(F − P0)), each stacked under its prediction (the modes' rows of
         ``predicted``, the wheels' W u_θ under f = 0, and their rates apart when ``rates``: some
         tyre of the batch has a damper or a mass is convective), and the contact system's exact
         vehicle part V = I + a H, a = kt βh² + ct γh, H = W A⁻¹ Wᵀ (with its inverse).
 
-        h, dt and mu are (B, 1), c and k (B, J), kt, ct and P0 (B, A); ``vehicles`` holds
-        (M, C_s, K_s, W) of each slot.
+        h, dt and mu are (B, 1), c and k (B, J), kt, ct and P0 (B, A), dx the element (m);
+        ``vehicles`` holds (M, C_s, K_s, W) of each slot.
         """
         B, J = k.shape
         Phi, Gamma, predict, _ = scheme.transition(
@@ -121,7 +121,7 @@ class BatchStep:
         a = kt * bh2 + ct * gh
         inverse = np.linalg.inv(np.eye(self.n_axles) + a[..., None] * flexibility)
         return {"beam": (np.ascontiguousarray(per_mode(beam)), -per_mode(Gamma)[:, :, 0]),
-                "slots": slots, "effective": mu + gh * c + bh2 * k, "a": a, "b": ct * bh2,
+                "slots": slots, "scaled": dx * (mu + gh * c + bh2 * k), "a": a, "b": ct * bh2,
                 "bh2": bh2, "gh": gh,
                 "flexibility": flexibility,
                 "inverse": inverse, "inverse_norm": np.abs(inverse).sum(axis=2).max(axis=1),
@@ -174,16 +174,17 @@ class BatchStep:
                 M, _apply(np.swapaxes(W, 1, 2), excess[:, axles])[..., None])[..., 0]
         return state, forces
 
-    def step(self, prepared, state, kinematics, P0, kt, ct, dx, uplift, active, mass=None,
-             accel=None):
+    def step(self, prepared, state, kinematics, P0, kt, ct, dx, uplift, active, rounds,
+             mass=None, accel=None):
         """Advance the batch from t_n to t_{n+1}: the axle forces at t_{n+θ}, then
         s' = Φ s + Γ f.
 
         ``state`` is (beam, slots): the modes' [q, q̇, q̈] (B, 3, J) and each slot's
         [u, u̇, ü] (B, 3d); ``kinematics`` is (ψ, ψ', v, r, r', κ) of the axles at t_{n+θ}, as
-        in ``axle_forces``; ``active`` the contact set to start
-        from where the exact solve is needed; ``mass`` and ``accel`` as in ``axle_forces``.
-        Returns the new state, the forces at t_{n+θ} and the iterations.
+        in ``axle_forces``; ``active`` the contact set to start from where the exact solve is
+        needed; ``rounds`` the fixed point's (``fixed_point_rounds``) at this step; ``mass``
+        and ``accel`` as in ``axle_forces``. Returns the new state, the forces at t_{n+θ} and
+        the iterations.
         """
         beam, slots = state
         psi, dpsi, v, r, r_slope, kappa = kinematics
@@ -206,8 +207,8 @@ class BatchStep:
         if self.masses is not None:  # m a of the free modes; the forces' share is the deck's
             rhs = rhs + mass * self.masses.acceleration(psi, dpsi, kappa, v, accel, free[:, 0],
                                                         free[:, 1], free[:, 2])
-            masses = (self.masses, mass, accel, kappa)
-        forces, iterations = contact_forces(prepared, rhs, psi, dpsi, v, dx, uplift, active,
+            masses = (self.masses, mass, accel)
+        forces, iterations = contact_forces(prepared, rhs, kinematics, uplift, active, rounds,
                                             masses)
         # then to t_{n+1} (eqs 22–24)
         beam = free[:, rows:] + Gamma * (_modal_load(psi, forces) / dx)[:, None, :]
@@ -255,30 +256,66 @@ def active_set(response, rhs, uplift, active):
         b = rows
 
 
-def contact_forces(prepared, rhs, psi, dpsi, v, dx, uplift, active, masses=None):
-    """The axle forces at t_{n+θ}: F = rhs − (V − I + D) F, and F ≥ 0 where ``uplift``, with
-    the vehicles' part V = I + a H and the deck's D F = Σ_j o_aj (ψᵀF)_j/(Δx e_j), o = c0 ψ +
-    c1 ψ' + c2 κ: c0 = a (+ m), c1 = b v (+ m(2γh v + βh² v̇)), c2 = m βh² v², the masses'
-    terms on the axles they ride (``masses``: (Masses, m, v̇, κ)), the convective ones on
-    theirs.
-
-    First every tyre in contact, by the fixed point F ← V⁻¹ (rhs − D F) from F = V⁻¹ rhs: its
-    error after n rounds is at most ρⁿ⁺¹ of F, ρ = ‖V⁻¹‖∞ ‖D‖∞ bounded from the modes under the
-    axles, so each scenario's n follows from its own ρ and FIXED_POINT_RTOL. Scenarios with ρ
-    above FIXED_POINT_MAX_CONTRACTION, and those where a tyre that may lift off pulls, get the
-    exact active set of ``active_set`` (from ``active``). Returns the forces and the
-    contact-set iterations of each scenario.
-    """
-    inverse, a, scaled = prepared["inverse"], prepared["a"], dx * prepared["effective"]
-    c0, c1, c2 = a, None if dpsi is None else prepared["b"] * v, None
+def _deck_coefficients(prepared, v, masses):
+    """c0, c1, c2 of the deck's part of the contact system (``contact_forces``), broadcast
+    against v (..., B, A); c1 None without rates, c2 None without convective masses."""
+    a = prepared["a"]
+    c0, c1, c2 = a, None if v is None else prepared["b"] * v, None
     if masses is not None:
-        info, mass, accel, kappa = masses
+        info, mass, accel = masses
         c0 = a + mass
         if info.convective.any():
             bh2, gh = prepared["bh2"], prepared["gh"]
             moving = np.where(info.convective, mass, 0.0)
             c1 = (0.0 if c1 is None else c1) + moving * (2 * gh * v + bh2 * accel)
             c2 = moving * bh2 * v * v
+    return c0, c1, c2
+
+
+def fixed_point_rounds(prepared, kinematics, masses=None):
+    """Each scenario's rounds n of the fixed point of ``contact_forces`` and whether it may
+    use it at all, from its bound ρ = ‖V⁻¹‖∞ ‖D‖∞ of the modes under the axles: the least n
+    with ρⁿ⁺¹ ≤ FIXED_POINT_RTOL where ρ ≤ FIXED_POINT_MAX_CONTRACTION. ``kinematics`` as in
+    ``BatchStep.axle_forces``, for any steps ahead of the scenario axis (a chunk of steps of one
+    step length: ``prepared`` is theirs); ``masses`` (Masses, m, v̇) as in ``contact_forces``.
+    Returns the rounds (float) and the mask, (..., B) each."""
+    psi, dpsi, v, _, _, kappa = kinematics
+    scaled = prepared["scaled"]
+    c0, c1, c2 = _deck_coefficients(prepared, v, masses)
+    size = np.abs(psi)
+    column = np.einsum("...an->...n", size) / scaled     # Σ_k |ψ_kj| / (Δx e_j)
+    bound = np.abs(c0) * _apply(size, column)
+    if c1 is not None:
+        bound = bound + np.abs(c1) * _apply(np.abs(dpsi), column)
+    if c2 is not None:
+        bound = bound + np.abs(c2) * _apply(np.abs(kappa), column)
+    contraction = prepared["inverse_norm"] * bound.max(axis=-1)
+    iterative = contraction <= FIXED_POINT_MAX_CONTRACTION
+    # each scenario's own number of rounds, so that its forces do not depend on its batch
+    converging = iterative & (contraction > 0.0)
+    rounds = np.where(converging, np.ceil(np.log(FIXED_POINT_RTOL) / np.log(
+        np.where(converging, contraction, 0.5))) - 1, 0.0)
+    return rounds, iterative
+
+
+def contact_forces(prepared, rhs, kinematics, uplift, active, rounds, masses=None):
+    """The axle forces at t_{n+θ}: F = rhs − (V − I + D) F, and F ≥ 0 where ``uplift``, with
+    the vehicles' part V = I + a H and the deck's D F = Σ_j o_aj (ψᵀF)_j/(Δx e_j), o = c0 ψ +
+    c1 ψ' + c2 κ: c0 = a (+ m), c1 = b v (+ m(2γh v + βh² v̇)), c2 = m βh² v², the masses'
+    terms on the axles they ride (``masses``: (Masses, m, v̇)), the convective ones on
+    theirs; ``kinematics`` as in ``BatchStep.axle_forces``.
+
+    First every tyre in contact, by the fixed point F ← V⁻¹ (rhs − D F) from F = V⁻¹ rhs: its
+    error after n rounds is at most ρⁿ⁺¹ of F, so each scenario runs its own n of ``rounds``
+    (``fixed_point_rounds``: the rounds and where the fixed point may be used). Scenarios
+    where it may not, and those where a tyre that may lift off pulls, get the exact active set
+    of ``active_set`` (from ``active``). Returns the forces and the contact-set iterations of
+    each scenario.
+    """
+    psi, dpsi, v, _, _, kappa = kinematics
+    inverse, a, scaled = prepared["inverse"], prepared["a"], prepared["scaled"]
+    c0, c1, c2 = _deck_coefficients(prepared, v, masses)
+    rounds, iterative = rounds
 
     def deck(forces):  # D F through the modal loads
         m = _modal_load(psi, forces) / scaled
@@ -287,20 +324,7 @@ def contact_forces(prepared, rhs, psi, dpsi, v, dx, uplift, active, masses=None)
             out = out + c1 * _apply(dpsi, m)
         return out if c2 is None else out + c2 * _apply(kappa, m)
 
-    size = np.abs(psi)
-    column = np.einsum("ban->bn", size) / scaled     # Σ_k |ψ_kj| / (Δx e_j)
-    bound = np.abs(c0) * _apply(size, column)
-    if c1 is not None:
-        bound = bound + np.abs(c1) * _apply(np.abs(dpsi), column)
-    if c2 is not None:
-        bound = bound + np.abs(c2) * _apply(np.abs(kappa), column)
-    contraction = prepared["inverse_norm"] * bound.max(axis=1)
-    iterative = contraction <= FIXED_POINT_MAX_CONTRACTION
     forces = _apply(inverse, rhs)
-    # each scenario's own number of rounds, so that its forces do not depend on its batch
-    with np.errstate(divide="ignore"):
-        rounds = np.where(iterative & (contraction > 0.0), np.ceil(
-            np.log(FIXED_POINT_RTOL) / np.log(contraction)) - 1, 0.0)
     for round_ in range(int(rounds.max(initial=0.0))):
         going = rounds > round_
         forces = np.where(going[:, None], _apply(inverse, rhs - deck(forces)), forces)

@@ -1,0 +1,111 @@
+"""The batched solver's cost per scenario-step, this checkout against another.
+
+    python bench/step_cost.py [--old CHECKOUT] [--repeats N]
+
+Two batches: the study's (the largest chunk of congestion runs on the 25 m bridge, as
+``vbigen study paper`` cuts it: 5 modes, adaptive steps) and the default case
+(``runtime/default_case.toml``) on the batched runtime with every mode, a batch of one. Each is
+timed in a fresh subprocess (CPU time of ``simulate_batch`` after a warm-up run of one
+scenario), this checkout and ``--old`` (a source checkout, e.g. ``git worktree add /tmp/old
+main``) alternately, and the table gives the best of ``--repeats`` per scenario-step, the
+default case's whole time and the ratio old/new.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent.parent
+BATCHES = ("study", "default")
+
+
+def study_cases() -> list:
+    """The largest chunk of the paper study's congestion runs on the 25 m bridge."""
+    from vbigen.runtime.case import case_from_dict
+    from vbigen.runtime.studies.paper_plan import build_plan
+    from vbigen.runtime.sweeps.chunking import chunks
+    from vbigen.runtime.sweeps.engine import validate
+
+    plan = build_plan()
+    labels = dict(plan.entries)
+    runs, items = list(plan), validate(plan)
+    chosen = [i for i, run in enumerate(runs) if labels[run.run_id]["span_m"] == 25.0
+              and labels[run.run_id]["v2_m_s"] > 0]
+    largest = max(chunks([items[i] for i in chosen]), key=len)
+    return [case_from_dict(runs[chosen[i]].case) for i in largest]
+
+
+def default_cases() -> list:
+    """The default case on the batched runtime with every mode."""
+    from vbigen.runtime.case import case_from_dict
+
+    case = tomllib.loads((HERE / "runtime" / "default_case.toml").read_text())
+    case["solver"]["method"] = "batched"
+    return [case_from_dict(case)]
+
+
+def measure(which: str) -> dict:
+    """CPU time of one ``simulate_batch`` of a batch (s) and its scenario-steps."""
+    from vbigen.runtime.batched import simulate_batch
+
+    cases = study_cases() if which == "study" else default_cases()
+    simulate_batch(cases[:1])
+    start = time.process_time()
+    results = simulate_batch(cases)
+    return {"seconds": time.process_time() - start, "B": len(cases),
+            "scenario_steps": sum(result.steps for result in results)}
+
+
+def run(checkout: Path, which: str) -> dict:
+    """``measure`` in a subprocess on ``checkout``'s sources."""
+    env = {**os.environ, "PYTHONPATH": str(checkout)}
+    out = subprocess.run([sys.executable, __file__, "--measure", which], env=env, check=True,
+                         capture_output=True, text=True, cwd=checkout).stdout
+    return json.loads(out.splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--old", type=Path, default=None)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--measure", choices=BATCHES, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.measure:
+        print(json.dumps(measure(args.measure)))
+        return
+    trees = {"new": HERE, **({"old": args.old.resolve()} if args.old else {})}
+    best: dict = {}
+    for _ in range(args.repeats):
+        for which in BATCHES:
+            for name, tree in trees.items():  # alternately, so that both see the same machine
+                m = run(tree, which)
+                key = (which, name)
+                if key not in best or m["seconds"] < best[key]["seconds"]:
+                    best[key] = m
+    print(f"{'batch':>8} {'B':>4} {'scenario-steps':>15} {'old (µs)':>9} {'new (µs)':>9} "
+          f"{'old (s)':>8} {'new (s)':>8} {'old/new':>8}")
+    for which in BATCHES:
+        new = best[(which, "new")]
+        old = best.get((which, "old"))
+        steps = new["scenario_steps"]
+
+        def per_step(m):
+            return f"{m['seconds'] / m['scenario_steps'] * 1e6:>9.2f}" if m else f"{'':>9}"
+
+        def whole(m):
+            return f"{m['seconds']:>8.3f}" if m else f"{'':>8}"
+
+        ratio = f"{old['seconds'] / new['seconds']:>8.2f}" if old else ""
+        print(f"{which:>8} {new['B']:>4} {steps:>15} {per_step(old)} {per_step(new)} "
+              f"{whole(old)} {whole(new)} {ratio}")
+
+
+if __name__ == "__main__":
+    main()

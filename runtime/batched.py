@@ -76,7 +76,7 @@ class _Stack:
     mass: np.ndarray        # (B, A) kg: the moving mass an axle carries (eqs 4–5), else 0
     uplift: np.ndarray      # (B, A) bool: a tyre that may lift off (never a moving mass)
     # of the whole batch, kept by ``rows``: they set the layout of the step's inputs
-    single: np.ndarray      # (A,) axles of the first vehicle
+    vehicle: np.ndarray     # (A,) the vehicle (slot) of each axle
     rates: bool             # a tyre has a damper or a mass is convective: the kinematics and
     #                         constants carry rates
     masses: batched_step.Masses | None   # the moving masses of the structure
@@ -85,7 +85,7 @@ class _Stack:
         """The constants of scenarios ``keep`` only (the batch's layout unchanged)."""
         return replace(self, vehicles=_take(self.vehicles, keep), **{
             f.name: getattr(self, f.name)[keep] for f in fields(self)
-            if f.name not in ("single", "rates", "masses", "vehicles")})
+            if f.name not in ("vehicle", "rates", "masses", "vehicles")})
 
     def fronts_m(self, t: np.ndarray, rows=slice(None), axles=slice(None)) -> np.ndarray:
         """The front axle's travel coordinate s (m from its entry support, along its travel; x
@@ -234,7 +234,7 @@ def _stack(systems: list[CoupledSystem], grids: list[np.ndarray], deck: Deck) ->
         ct=np.concatenate(ct, axis=1), vehicles=vehicles,
         mass=np.concatenate(mass, axis=1),
         uplift=np.array([[s.uplift] for s in systems]) & ~inertial,
-        single=systems[0].event.axle_vehicle == 0,
+        vehicle=np.array(systems[0].event.axle_vehicle),
         rates=any(c.any() for c in ct) or bool(convective.any()), masses=masses,
     )
 
@@ -452,13 +452,16 @@ class _Recorder:
         self.deflection = np.zeros((steps + 1, B)) if self.mid is not None else None
         self.static_part = 1 / (deck.dx * st.k)  # q_j − q_s,j = q_j + Σ ψ_aj F_a/(Δx k_j)
         self.running(np.arange(B))
-        several = not st.single.all()
+        several = bool(st.vehicle.any())
         #: load sets: the tyre forces, the static loads of every vehicle and, with several
         #: vehicles, those of the first alone, unless its envelope gives all that is needed
         self.load_sets = 3 if several and (self.supports or not deck.has_envelope) else 2
         #: the sets whose maxima are sought over the nodes and steps (the first vehicle's
         #: alone come from its envelope when the deck has one)
         self.sets = 1 + several if deck.has_envelope else self.load_sets
+        #: per vehicle, ``_envelopes`` (when the deck has them)
+        self.envelopes = ([self._envelopes(v) for v in range(int(st.vehicle.max()) + 1)]
+                          if deck.has_envelope else [])
 
     def running(self, rows: np.ndarray) -> None:
         """The scenarios (indices of the batch) that the following steps come from."""
@@ -488,7 +491,7 @@ class _Recorder:
         P0 = self.st.P0[b]
         sets = [self.forces[s, b], P0]
         if self.load_sets > 2:
-            sets.append(np.where(self.st.single, P0, 0.0))
+            sets.append(np.where(self.st.vehicle == 0, P0, 0.0))
         return self._positions(s, b), np.stack(sets, axis=-1)
 
     def _bounds(self, steps: slice):
@@ -497,8 +500,10 @@ class _Recorder:
         nodes (S, B, W, K), or None.
 
         A load set's static moment over a span is at most Σ_a F_a times the largest moment
-        per unit force at the axle's point (``Deck.static_bound``); the tyre forces' dynamic one
-        adds ``Deck.moment_bound``.
+        per unit force at the axle's point (``Deck.static_bound``). With envelopes, the static
+        moment being linear in the loads, it is at most the static loads' largest moment
+        (``_static_peaks_bound``) and that bound of the set's difference from them. The tyre
+        forces' dynamic moment adds ``Deck.moment_bound``.
         """
         deck, modal = self.deck, self.modal[steps]
         S, B = modal.shape[:2]
@@ -506,7 +511,12 @@ class _Recorder:
             np.broadcast_to(np.arange(B), (S, B))
         x, loads = self._loads(s, b)                                     # (S, B, A, ·)
         i, wl, wr = self.beam.point_weights(x)
-        upper = deck.static_bound(x, i, wl, wr, loads[..., :self.sets])
+        sets = loads[..., :self.sets]
+        if self.envelopes:
+            upper = (self._static_peaks_bound(s, b)[..., None, None]
+                     + deck.static_bound(x, i, wl, wr, sets - loads[..., 1:2]))
+        else:
+            upper = deck.static_bound(x, i, wl, wr, sets)
         upper[..., 0] += deck.moment_bound(modal)
         watched = (deck.moments_at(self.watch, modal, i, wl, wr, loads) if len(self.watch)
                    else None)
@@ -537,27 +547,50 @@ class _Recorder:
             self._first_largest(s, b, value[:, r], node[:, r], t, B)
             for r in range(value.shape[1])], strict=True))
 
-    def _first_vehicle_static(self, t: np.ndarray, live: np.ndarray) -> np.ndarray:
-        """The first vehicle's largest static moment alone over each scenario's steps (B,), from
-        its envelope (``SineDeck.vehicle_envelope``), one per distinct axle layout and loads.
-
-        The envelope is read at the front axle's travel coordinate s, whatever the direction:
-        travelling left the axles are at L − (s − offset), the mirror image of the layout at
-        s − offset, and on the uniform hinged mesh the FD static moment of a mirrored load at
-        node p is that of the load at node N − p, so the largest over the nodes is the same."""
+    def _envelopes(self, vehicle: int) -> list:
+        """The scenarios (columns) of each distinct axle layout and loads of one vehicle with
+        their ``SineDeck.vehicle_envelope`` and its peak per interval (``envelope_peaks``)."""
         st, deck = self.st, self.deck
-        front = st.fronts_m(t, axles=int(np.argmax(st.single)))   # (S + 1, B), along its travel
-        front = np.where(live, front, -np.inf)              # −∞: off the bridge, moment 0
+        axles = st.vehicle == vehicle
         groups: dict = {}
         for b in range(len(st.steps)):
-            key = (tuple(st.offset[b, st.single]), tuple(st.P0[b, st.single]))
-            groups.setdefault(key, []).append(b)
-        out = np.zeros(len(st.steps))
-        size = max(1, 16 * ROWS // len(st.steps))
+            groups.setdefault((tuple(st.offset[b, axles]), tuple(st.P0[b, axles])), []).append(b)
+        out = []
         for (offsets, loads), columns in groups.items():
             envelope = deck.vehicle_envelope(np.array(offsets), np.array(loads))
+            out.append((np.array(columns), envelope, deck.envelope_peaks(envelope)))
+        return out
+
+    def _front(self, vehicle: int, t: np.ndarray, rows=slice(None)) -> np.ndarray:
+        """A vehicle's front-axle travel coordinate s (m) at times t of scenarios ``rows``.
+
+        Its envelopes are read there whatever the direction: travelling left the axles are at
+        L − (s − offset), the mirror image of the layout at s − offset, and on the uniform
+        hinged mesh the FD static moment of a mirrored load at node p is that of the load at
+        node N − p, so the largest over the nodes is the same."""
+        return self.st.fronts_m(t, rows, axles=int(np.argmax(self.st.vehicle == vehicle)))
+
+    def _first_vehicle_static(self, t: np.ndarray, live: np.ndarray) -> np.ndarray:
+        """The first vehicle's largest static moment alone over each scenario's steps (B,), from
+        its envelope (``SineDeck.vehicle_envelope``), one per distinct axle layout and loads."""
+        deck = self.deck
+        front = np.where(live, self._front(0, t), -np.inf)  # −∞: off the bridge, moment 0
+        out = np.zeros(len(self.st.steps))
+        size = max(1, 16 * ROWS // len(self.st.steps))
+        for columns, envelope, _ in self.envelopes[0]:
             out[columns] = np.max([deck.envelope_maximum(envelope, front[a:a + size, columns])
                                    .max(axis=0) for a in range(0, len(front), size)], axis=0)
+        return out
+
+    def _static_peaks_bound(self, s: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """An upper bound of the static loads' largest moment at steps s of scenarios b (S, B):
+        the sum of each vehicle's own (its ``envelope_peaks``)."""
+        t = self.st.times[b, s]
+        out = np.zeros(t.shape)
+        for vehicle, envelopes in enumerate(self.envelopes):
+            front = self._front(vehicle, t, b)
+            for columns, envelope, peaks in envelopes:
+                out[:, columns] += self.deck.envelope_bound(envelope, peaks, front[:, columns])
         return out
 
     def _largest(self, bound: np.ndarray, exact, t: np.ndarray):

@@ -308,6 +308,23 @@ class SineDeck(Deck):
         values = (intercept[k] + slope[k] * front_m[..., None]).max(axis=-1)
         return np.where(inside, np.maximum(values, 0.0), 0.0)
 
+    @staticmethod
+    def envelope_peaks(envelope) -> np.ndarray:
+        """An upper bound of ``envelope_maximum`` over each interval of ``vehicle_envelope``:
+        the larger of its values at the interval's ends (the largest of lines is convex), at
+        least 0, (K,)."""
+        breaks, intercept, slope = envelope
+        ends = np.stack([breaks[:-1], breaks[1:]])[..., None]                   # (2, K, 1)
+        return np.maximum((intercept + slope * ends).max(axis=(0, 2)), 0.0)
+
+    @staticmethod
+    def envelope_bound(envelope, peaks: np.ndarray, front_m: np.ndarray) -> np.ndarray:
+        """``envelope_peaks`` of the intervals that hold the positions x_f (0 off the deck)."""
+        breaks = envelope[0]
+        k = np.searchsorted(breaks, front_m, side="right") - 1
+        inside = (k >= 0) & (k < len(breaks) - 1)
+        return np.where(inside, peaks[np.clip(k, 0, len(peaks) - 1)], 0.0)
+
     def influence(self, at: np.ndarray, nodes: np.ndarray) -> np.ndarray:
         """FD static moment at unknowns ``at`` (B, P) per unit force at ``nodes`` (B, Q), m."""
         x, xq = self.x[at][:, :, None], self.x[nodes][:, None, :]

@@ -494,10 +494,11 @@ class _Recorder:
             sets.append(np.where(self.st.vehicle == 0, P0, 0.0))
         return self._positions(s, b), np.stack(sets, axis=-1)
 
-    def _bounds(self, steps: slice):
+    def _bounds(self, steps: slice, s, b, x, loads, weights):
         """Cheap per step and scenario: an upper bound of each (span, load set)'s moment
         maximum (S, B, R·K), span-major, and the moments of every load set at the watched
-        nodes (S, B, W, K), or None.
+        nodes (S, B, W, K), or None; at steps s of scenarios b (S, B) (``steps`` of all), with
+        the axles' positions x, load sets and point weights (``_loads``, ``Beam.point_weights``).
 
         A load set's static moment over a span is at most Σ_a F_a times the largest moment
         per unit force at the axle's point (``Deck.static_bound``). With envelopes, the static
@@ -506,11 +507,7 @@ class _Recorder:
         forces' dynamic moment adds ``Deck.moment_bound``.
         """
         deck, modal = self.deck, self.modal[steps]
-        S, B = modal.shape[:2]
-        s, b = np.broadcast_to(np.arange(S)[:, None] + (steps.start or 0), (S, B)), \
-            np.broadcast_to(np.arange(B), (S, B))
-        x, loads = self._loads(s, b)                                     # (S, B, A, ·)
-        i, wl, wr = self.beam.point_weights(x)
+        i, wl, wr = weights
         sets = loads[..., :self.sets]
         if self.envelopes:
             upper = (self._static_peaks_bound(s, b)[..., None, None]
@@ -520,7 +517,7 @@ class _Recorder:
         upper[..., 0] += deck.moment_bound(modal)
         watched = (deck.moments_at(self.watch, modal, i, wl, wr, loads) if len(self.watch)
                    else None)
-        return upper.reshape(S, B, -1), watched
+        return upper.reshape(*s.shape, -1), watched
 
     def _at_loads(self, s: np.ndarray, b: np.ndarray):
         """Exactly, per span, at steps s of scenarios b (``Deck.loaded_maxima``): the dynamic
@@ -629,41 +626,34 @@ class _Recorder:
         field = np.abs(self.deck.modal_field(self.acceleration[s, b]))
         return _row_maximum(field)
 
-    def responses(self, t: np.ndarray, live: np.ndarray) -> dict:
+    def _response_bounds(self, steps: slice, x, loads, weights, live, out: dict) -> None:
+        """Into ``out`` (``_sweep``'s): at ``steps`` of all scenarios, with the axles' positions
+        x (S, B, A), the static loads and the point weights, the bounds of the downward
+        deflection, of the static loads' and of the |acceleration| (S, B), and the running
+        largest |reaction|, reaction and static loads' reaction of the steps ``live``."""
+        st, deck, beam = self.st, self.deck, self.beam
+        forces, (i, wl, wr) = self.forces[steps], weights
+        out["dynamic"][steps] = (deck.deflection_bound(i, wl, wr, forces) / self.scale
+                                 + deck.dynamic_bound(self.modal[steps] / st.m))
+        out["static"][steps] = deck.deflection_bound(i, wl, wr, loads) / self.scale
+        out["moving"][steps] = deck.dynamic_bound(self.acceleration[steps])
+        inertia = (st.mu * deck.dx)[None] * np.einsum("sbj,jk->sbk", self.acceleration[steps],
+                                                      deck.reaction_shapes)
+        ok = live[..., None]
+        both = axle_reactions(beam, x[..., None, :], np.stack([forces, loads], axis=-2))
+        dynamic_reactions = both[..., 0, :] + inertia
+        np.maximum(out["shear"], np.where(ok, np.abs(dynamic_reactions), 0.0).max(axis=0),
+                   out=out["shear"])
+        for key, reactions in (("reaction", dynamic_reactions),
+                               ("static_reaction", both[..., 1, :])):
+            np.maximum(out[key], np.where(ok, reactions, -np.inf).max(axis=0), out=out[key])
+
+    def responses(self, bounds: dict, t: np.ndarray, live: np.ndarray) -> dict:
         """Per scenario (B,): the largest downward deflection and the static loads', the
         largest |acceleration| with its node and time, and per support (B, supports) the
-        largest |reaction|, the largest reaction and the static loads' largest; in row chunks,
-        as ``peaks``."""
-        st, deck, beam = self.st, self.deck, self.beam
-        B = len(st.steps)
-        size = max(1, ROWS // B)
-        shape = (len(t), B)
-        dynamic, static, moving = np.empty(shape), np.empty(shape), np.empty(shape)
-        supports = (B, len(beam.support_nodes))
-        shear, reaction = np.zeros(supports), np.full(supports, -np.inf)
-        static_reaction = np.full(supports, -np.inf)
-        for a in range(0, len(t), size):
-            rows = slice(a, a + size)
-            s, b = np.broadcast_to(np.arange(a, min(a + size, len(t)))[:, None],
-                                   (min(size, len(t) - a), B)), \
-                np.broadcast_to(np.arange(B), (min(size, len(t) - a), B))
-            x = self._positions(s, b)                                         # (S, B, A)
-            forces, loads = self.forces[rows], np.broadcast_to(st.P0, x.shape)
-            i, wl, wr = beam.point_weights(x)
-            dynamic[rows] = (deck.deflection_bound(i, wl, wr, forces) / self.scale
-                             + deck.dynamic_bound(self.modal[rows] / st.m))
-            static[rows] = deck.deflection_bound(i, wl, wr, loads) / self.scale
-            moving[rows] = deck.dynamic_bound(self.acceleration[rows])
-            inertia = (st.mu * deck.dx)[None] * np.einsum("sbj,jk->sbk",
-                                                          self.acceleration[rows],
-                                                          deck.reaction_shapes)
-            ok = live[rows][..., None]
-            dynamic_reactions = axle_reactions(beam, x, forces) + inertia
-            np.maximum(shear, np.where(ok, np.abs(dynamic_reactions), 0.0).max(axis=0),
-                       out=shear)
-            for out, reactions in ((reaction, dynamic_reactions),
-                                   (static_reaction, axle_reactions(beam, x, loads))):
-                np.maximum(out, np.where(ok, reactions, -np.inf).max(axis=0), out=out)
+        largest |reaction|, the largest reaction and the static loads' largest; from the
+        bounds and reactions of ``_sweep``."""
+        dynamic, static, moving = bounds["dynamic"], bounds["static"], bounds["moving"]
         dead = ~live
         dynamic[dead], static[dead], moving[dead] = -np.inf, -np.inf, -np.inf
         deflection, _, _ = self._largest(dynamic, self._deflection_at, t)
@@ -671,28 +661,42 @@ class _Recorder:
         acceleration, node, when = self._largest(moving, self._acceleration_at, t)
         return {"deflection": deflection, "static_deflection": static_deflection,
                 "acceleration": acceleration, "acceleration_node": node,
-                "t_acceleration": when, "shear": shear, "reaction": reaction,
-                "static_reaction": static_reaction}
+                "t_acceleration": when, "shear": bounds["shear"],
+                "reaction": bounds["reaction"], "static_reaction": bounds["static_reaction"]}
 
-    def _watched(self, live: np.ndarray):
-        """Every step's bounds (S + 1, B, R·K, −inf once a scenario has ended), the mid-span
-        moments of the tyre forces and static loads (S + 1, B, 2) or None, and over each of
-        ``supports`` the largest and the most hogging moment of every load set, (2, B, H, K)
-        with the steps of the tyre forces' (2, B, H), the earliest on a tie (the most hogging
-        as the largest of −M)."""
-        B, H = len(self.st.steps), len(self.supports)
-        size = max(1, ROWS // B)  # steps per call of _bounds
+    def _sweep(self, live: np.ndarray):
+        """One pass over the steps in row chunks whose axle positions, load sets and weights
+        serve ``_bounds`` and ``_response_bounds``: every step's moment bounds (S + 1, B, R·K,
+        −inf once a scenario has ended), the mid-span moments of the tyre forces and static
+        loads (S + 1, B, 2) or None, and over each of ``supports`` the largest and the most
+        hogging moment of every load set, (2, B, H, K) with the steps of the tyre forces'
+        (2, B, H), the earliest on a tie (the most hogging as the largest of −M); and the
+        responses' bounds and reactions for ``responses``."""
+        B, H, S = len(self.st.steps), len(self.supports), len(live)
+        size = max(1, ROWS // B)  # steps per chunk
         uppers, mids = [], []
         extremes = np.full((2, B, H, self.load_sets), -np.inf)
         when = np.zeros((2, B, H), int)
-        for a in range(0, len(live), size):
-            upper, watched = self._bounds(slice(a, a + size))
+        supports = (B, len(self.beam.support_nodes))
+        responses = {"dynamic": np.empty((S, B)), "static": np.empty((S, B)),
+                     "moving": np.empty((S, B)), "shear": np.zeros(supports),
+                     "reaction": np.full(supports, -np.inf),
+                     "static_reaction": np.full(supports, -np.inf)}
+        for a in range(0, S, size):
+            steps = slice(a, a + size)
+            n = min(size, S - a)
+            s, b = np.broadcast_to(np.arange(a, a + n)[:, None], (n, B)), \
+                np.broadcast_to(np.arange(B), (n, B))
+            x, loads = self._loads(s, b)                                  # (S, B, A, ·)
+            weights = self.beam.point_weights(x)
+            upper, watched = self._bounds(steps, s, b, x, loads, weights)
+            self._response_bounds(steps, x, loads[..., 1], weights, live[steps], responses)
             uppers.append(upper)
             if self.mid is not None:
                 mids.append(watched[:, :, 0, :2])
             if H:
                 moments = watched[:, :, -H:]
-                signed = np.where(live[a:a + size, None, :, None, None],
+                signed = np.where(live[steps, None, :, None, None],
                                   np.stack([moments, -moments], axis=1), -np.inf)
                 step = np.argmax(signed[..., 0], axis=0) + a          # (2, B, H)
                 higher = signed[..., 0].max(axis=0) > extremes[..., 0]
@@ -700,7 +704,7 @@ class _Recorder:
                 extremes = np.maximum(extremes, signed.max(axis=0))
         upper = np.where(live[..., None], np.concatenate(uppers), -np.inf)
         extremes[1] *= -1
-        return upper, (np.concatenate(mids) if mids else None), extremes, when
+        return upper, (np.concatenate(mids) if mids else None), extremes, when, responses
 
     def _moment_maxima(self, upper: np.ndarray, t: np.ndarray, live: np.ndarray):
         """Per scenario and span (B, R): the largest dynamic moment, its node and time, and
@@ -749,9 +753,9 @@ class _Recorder:
         the supports' reactions and hogging (``SpanEffect``, ``SupportEffect``)."""
         st, deck, beam, t = self.st, self.deck, self.beam, self.st.times.T  # (S + 1, B)
         live = np.arange(len(t))[:, None] <= st.steps
-        upper, mid, extremes, when = self._watched(live)
+        upper, mid, extremes, when, bounds = self._sweep(live)
         best, node, t_max, static, single = self._moment_maxima(upper, t, live)
-        more = self.responses(t, live)
+        more = self.responses(bounds, t, live)
         high, low = extremes
         nodes = self.watch[len(self.watch) - len(self.supports):]
         out = []

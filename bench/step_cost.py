@@ -6,9 +6,10 @@ Two batches: the study's (the largest chunk of congestion runs on the 25 m bridg
 ``vbigen study paper`` cuts it: 5 modes, adaptive steps) and the default case
 (``runtime/default_case.toml``) on the batched runtime with every mode, a batch of one. Each is
 timed in a fresh subprocess (CPU time of ``simulate_batch`` after a warm-up run of one
-scenario), this checkout and ``--old`` (a source checkout, e.g. ``git worktree add /tmp/old
-main``) alternately, and the table gives the best of ``--repeats`` per scenario-step, the
-default case's whole time and the ratio old/new.
+scenario; without mid-span histories for the study's, as its chunks run), this checkout and
+``--old`` (a source checkout, e.g. ``git worktree add /tmp/old main``) alternately, and the
+table gives the best of ``--repeats`` per scenario-step, the default case's whole time and the
+ratio old/new.
 """
 
 from __future__ import annotations
@@ -55,10 +56,10 @@ def measure(which: str) -> dict:
     """CPU time of one ``simulate_batch`` of a batch (s) and its scenario-steps."""
     from vbigen.runtime.batched import simulate_batch
 
-    cases = study_cases() if which == "study" else default_cases()
+    cases, midspan = (study_cases(), False) if which == "study" else (default_cases(), True)
     simulate_batch(cases[:1])
     start = time.process_time()
-    results = simulate_batch(cases)
+    results = simulate_batch(cases, midspan=midspan)
     return {"seconds": time.process_time() - start, "B": len(cases),
             "scenario_steps": sum(result.steps for result in results)}
 

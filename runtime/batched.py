@@ -494,30 +494,30 @@ class _Recorder:
             sets.append(np.where(self.st.vehicle == 0, P0, 0.0))
         return self._positions(s, b), np.stack(sets, axis=-1)
 
-    def _bounds(self, steps: slice, s, b, x, loads, weights):
+    def _bounds(self, steps: slice, x, loads, weights, peaks):
         """Cheap per step and scenario: an upper bound of each (span, load set)'s moment
         maximum (S, B, R·K), span-major, and the moments of every load set at the watched
-        nodes (S, B, W, K), or None; at steps s of scenarios b (S, B) (``steps`` of all), with
-        the axles' positions x, load sets and point weights (``_loads``, ``Beam.point_weights``).
+        nodes (S, B, W, K), or None; at ``steps`` of all scenarios, with the axles' positions
+        x, load sets and point weights (``_loads``, ``Beam.point_weights``) and, with
+        envelopes, ``_static_peaks_bound`` (else None).
 
         A load set's static moment over a span is at most Σ_a F_a times the largest moment
         per unit force at the axle's point (``Deck.static_bound``). With envelopes, the static
-        moment being linear in the loads, it is at most the static loads' largest moment
-        (``_static_peaks_bound``) and that bound of the set's difference from them. The tyre
+        moment being linear in the loads, it is also at most the static loads' largest moment
+        and that bound of the set's difference from them: the lesser of both is kept. The tyre
         forces' dynamic moment adds ``Deck.moment_bound``.
         """
         deck, modal = self.deck, self.modal[steps]
         i, wl, wr = weights
         sets = loads[..., :self.sets]
-        if self.envelopes:
-            upper = (self._static_peaks_bound(s, b)[..., None, None]
-                     + deck.static_bound(x, i, wl, wr, sets - loads[..., 1:2]))
-        else:
-            upper = deck.static_bound(x, i, wl, wr, sets)
+        upper = deck.static_bound(x, i, wl, wr, sets)
+        if peaks is not None:
+            np.minimum(upper, peaks[0][..., None, None]
+                       + deck.static_bound(x, i, wl, wr, sets - loads[..., 1:2]), out=upper)
         upper[..., 0] += deck.moment_bound(modal)
         watched = (deck.moments_at(self.watch, modal, i, wl, wr, loads) if len(self.watch)
                    else None)
-        return upper.reshape(*s.shape, -1), watched
+        return upper.reshape(*x.shape[:2], -1), watched
 
     def _at_loads(self, s: np.ndarray, b: np.ndarray):
         """Exactly, per span, at steps s of scenarios b (``Deck.loaded_maxima``): the dynamic
@@ -546,17 +546,15 @@ class _Recorder:
 
     def _envelopes(self, vehicle: int) -> list:
         """The scenarios (columns) of each distinct axle layout and loads of one vehicle with
-        their ``SineDeck.vehicle_envelope`` and its peak per interval (``envelope_peaks``)."""
+        their ``SineDeck.vehicle_envelope`` and ``SineDeck.static_peaks``."""
         st, deck = self.st, self.deck
         axles = st.vehicle == vehicle
         groups: dict = {}
         for b in range(len(st.steps)):
             groups.setdefault((tuple(st.offset[b, axles]), tuple(st.P0[b, axles])), []).append(b)
-        out = []
-        for (offsets, loads), columns in groups.items():
-            envelope = deck.vehicle_envelope(np.array(offsets), np.array(loads))
-            out.append((np.array(columns), envelope, deck.envelope_peaks(envelope)))
-        return out
+        return [(np.array(columns), deck.vehicle_envelope(np.array(offsets), np.array(loads)),
+                 deck.static_peaks(np.array(offsets), np.array(loads)))
+                for (offsets, loads), columns in groups.items()]
 
     def _front(self, vehicle: int, t: np.ndarray, rows=slice(None)) -> np.ndarray:
         """A vehicle's front-axle travel coordinate s (m) at times t of scenarios ``rows``.
@@ -580,14 +578,15 @@ class _Recorder:
         return out
 
     def _static_peaks_bound(self, s: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """An upper bound of the static loads' largest moment at steps s of scenarios b (S, B):
-        the sum of each vehicle's own (its ``envelope_peaks``)."""
+        """Upper bounds of the static loads' largest moment and EI times their largest downward
+        deflection at steps s of scenarios b (S, B), the sums of each vehicle's own
+        (``SineDeck.static_peaks``): (2, S, B)."""
         t = self.st.times[b, s]
-        out = np.zeros(t.shape)
+        out = np.zeros((2, *t.shape))
         for vehicle, envelopes in enumerate(self.envelopes):
             front = self._front(vehicle, t, b)
-            for columns, envelope, peaks in envelopes:
-                out[:, columns] += self.deck.envelope_bound(envelope, peaks, front[:, columns])
+            for columns, _, peaks in envelopes:
+                out[:, :, columns] += self.deck.peaks_at(peaks, front[:, columns])
         return out
 
     def _largest(self, bound: np.ndarray, exact, t: np.ndarray):
@@ -626,16 +625,25 @@ class _Recorder:
         field = np.abs(self.deck.modal_field(self.acceleration[s, b]))
         return _row_maximum(field)
 
-    def _response_bounds(self, steps: slice, x, loads, weights, live, out: dict) -> None:
+    def _response_bounds(self, steps: slice, x, loads, weights, peaks, live, out: dict
+                         ) -> None:
         """Into ``out`` (``_sweep``'s): at ``steps`` of all scenarios, with the axles' positions
-        x (S, B, A), the static loads and the point weights, the bounds of the downward
-        deflection, of the static loads' and of the |acceleration| (S, B), and the running
-        largest |reaction|, reaction and static loads' reaction of the steps ``live``."""
+        x (S, B, A), the static loads, the point weights and ``_static_peaks_bound`` (or None),
+        the bounds of the downward deflection, of the static loads' and of the |acceleration|
+        (S, B), and the running largest |reaction|, reaction and static loads' reaction of the
+        steps ``live``. The static deflection, linear in the loads, is bounded as the moment
+        in ``_bounds``."""
         st, deck, beam = self.st, self.deck, self.beam
         forces, (i, wl, wr) = self.forces[steps], weights
-        out["dynamic"][steps] = (deck.deflection_bound(i, wl, wr, forces) / self.scale
+        static = deck.deflection_bound(i, wl, wr, loads)
+        dynamic = deck.deflection_bound(i, wl, wr, forces)
+        if peaks is not None:
+            np.minimum(static, peaks[1], out=static)
+            np.minimum(dynamic, peaks[1] + deck.deflection_bound(i, wl, wr, forces - loads),
+                       out=dynamic)
+        out["dynamic"][steps] = (dynamic / self.scale
                                  + deck.dynamic_bound(self.modal[steps] / st.m))
-        out["static"][steps] = deck.deflection_bound(i, wl, wr, loads) / self.scale
+        out["static"][steps] = static / self.scale
         out["moving"][steps] = deck.dynamic_bound(self.acceleration[steps])
         inertia = (st.mu * deck.dx)[None] * np.einsum("sbj,jk->sbk", self.acceleration[steps],
                                                       deck.reaction_shapes)
@@ -689,8 +697,10 @@ class _Recorder:
                 np.broadcast_to(np.arange(B), (n, B))
             x, loads = self._loads(s, b)                                  # (S, B, A, ·)
             weights = self.beam.point_weights(x)
-            upper, watched = self._bounds(steps, s, b, x, loads, weights)
-            self._response_bounds(steps, x, loads[..., 1], weights, live[steps], responses)
+            peaks = self._static_peaks_bound(s, b) if self.envelopes else None
+            upper, watched = self._bounds(steps, x, loads, weights, peaks)
+            self._response_bounds(steps, x, loads[..., 1], weights, peaks, live[steps],
+                                  responses)
             uppers.append(upper)
             if self.mid is not None:
                 mids.append(watched[:, :, 0, :2])

@@ -285,8 +285,7 @@ class SineDeck(Deck):
         two nodes with weights linear in x_f, so the FD static moment at each loaded node is a
         line M_p = a_p + c_p x_f there. Returns b (m) and a (N·m), c (N) per interval and node.
         """
-        nodes = np.arange(self.n + 2) * self.dx                      # supports included
-        breaks = np.unique((nodes[:, None] + offsets_m[None, :]).ravel())
+        breaks = self.breakpoints(offsets_m)
         width = np.diff(breaks)
         probes = np.stack([breaks[:-1] + width / 4, breaks[:-1] + 3 * width / 4])  # (2, K)
         i, wl, wr = self.beam.point_weights(probes[..., None] - offsets_m)
@@ -308,22 +307,35 @@ class SineDeck(Deck):
         values = (intercept[k] + slope[k] * front_m[..., None]).max(axis=-1)
         return np.where(inside, np.maximum(values, 0.0), 0.0)
 
-    @staticmethod
-    def envelope_peaks(envelope) -> np.ndarray:
-        """An upper bound of ``envelope_maximum`` over each interval of ``vehicle_envelope``:
-        the larger of its values at the interval's ends (the largest of lines is convex), at
-        least 0, (K,)."""
-        breaks, intercept, slope = envelope
-        ends = np.stack([breaks[:-1], breaks[1:]])[..., None]                   # (2, K, 1)
-        return np.maximum((intercept + slope * ends).max(axis=(0, 2)), 0.0)
+    def breakpoints(self, offsets_m: np.ndarray) -> np.ndarray:
+        """The front positions x_f (m) where an axle of a vehicle (offsets behind its front)
+        is on a node, supports included, sorted."""
+        nodes = np.arange(self.n + 2) * self.dx
+        return np.unique((nodes[:, None] + offsets_m[None, :]).ravel())
+
+    def static_peaks(self, offsets_m: np.ndarray, loads_n: np.ndarray):
+        """Bounds of one vehicle's largest static moment and EI times its largest downward
+        deflection over the nodes as its front axle moves. Between consecutive breakpoints b_k
+        every load stays on the same two nodes with weights linear in x_f, so both fields are
+        linear in x_f at every node there, and their largest over the nodes is at most the
+        larger of their largest at b_k and b_{k+1}. Returns b (K + 1,) and those bounds (2, K),
+        at least 0."""
+        breaks = self.breakpoints(offsets_m)
+        i, wl, wr = self.beam.point_weights(breaks[:, None] - offsets_m)
+        loads = np.broadcast_to(loads_n, wl.shape)
+        _, moments = self.static_moment_at_loads(i, wl, wr, loads[..., None])
+        at = np.maximum(np.stack([moments[..., 0].max(axis=1),
+                                  self.deflection_field(i, wl, wr, loads).max(axis=1)]), 0.0)
+        return breaks, np.maximum(at[:, :-1], at[:, 1:])
 
     @staticmethod
-    def envelope_bound(envelope, peaks: np.ndarray, front_m: np.ndarray) -> np.ndarray:
-        """``envelope_peaks`` of the intervals that hold the positions x_f (0 off the deck)."""
-        breaks = envelope[0]
+    def peaks_at(peaks, front_m: np.ndarray) -> np.ndarray:
+        """``static_peaks``'s bounds (2, ...) at front positions x_f (0 off the deck)."""
+        breaks, bounds = peaks
         k = np.searchsorted(breaks, front_m, side="right") - 1
         inside = (k >= 0) & (k < len(breaks) - 1)
-        return np.where(inside, peaks[np.clip(k, 0, len(peaks) - 1)], 0.0)
+        return np.where(inside, np.take(bounds, np.clip(k, 0, bounds.shape[1] - 1), axis=1),
+                        0.0)
 
     def influence(self, at: np.ndarray, nodes: np.ndarray) -> np.ndarray:
         """FD static moment at unknowns ``at`` (B, P) per unit force at ``nodes`` (B, Q), m."""

@@ -298,24 +298,27 @@ def test_vehicle_envelope_is_the_loaded_nodes_maximum(moment_stencil):
     assert np.allclose(found, expected, rtol=0, atol=1e-12 * expected.max())
 
 
-def test_envelope_peaks_bound_the_static_maximum():
-    """The recorder's cheap bound of a vehicle's static maximum, the peak of the envelope's
-    interval that holds the front axle, is at least the exact FD maximum at the loaded nodes
-    wherever the vehicle is (to the recorder's rounding margin, 1e-12 of the bound)."""
+def test_static_peaks_bound_the_static_maxima():
+    """The recorder's cheap bounds of a vehicle's largest static moment and deflection, the
+    peaks of the interval of breakpoints that holds the front axle, are at least the exact FD
+    maxima (at the loaded nodes, over every node) wherever the vehicle is, to the recorder's
+    rounding margin (1e-12 of the bound), and 0 off the deck."""
     from vbigen.runtime.batched_deck import SineDeck
     from vbigen.runtime.bridge import beam_from_preset
 
     beam = beam_from_preset("paper-15", elements=40)
     deck = SineDeck(beam, 4)
     offsets, loads = np.array([0.0, 0.2, 3.5, 4.8]), np.array([3e4, 5e4, 8e4, 8e4])
-    envelope = deck.vehicle_envelope(offsets, loads)
-    front = np.random.default_rng(3).uniform(-1.0, 21.0, 400)
+    front = np.r_[np.random.default_rng(3).uniform(-1.0, 21.0, 400),
+                  deck.breakpoints(offsets)]
     i, wl, wr = beam.point_weights(front[:, None] - offsets)
-    _, moments = deck.static_moment_at_loads(i, wl, wr, np.broadcast_to(loads, i.shape)[..., None])
-    exact = np.maximum(moments[..., 0].max(axis=1), 0.0)
-    bound = deck.envelope_bound(envelope, deck.envelope_peaks(envelope), front)
+    forces = np.broadcast_to(loads, i.shape)
+    _, moments = deck.static_moment_at_loads(i, wl, wr, forces[..., None])
+    exact = np.maximum(np.stack([moments[..., 0].max(axis=1),
+                                 deck.deflection_field(i, wl, wr, forces).max(axis=1)]), 0.0)
+    bound = deck.peaks_at(deck.static_peaks(offsets, loads), front)
     assert (bound * (1 + 1e-12) >= exact).all()
-    assert (bound[exact == 0.0] == 0.0).all()
+    assert (bound[:, (front < 0) | (front > 15.0 + offsets[-1])] == 0.0).all()
 
 
 def test_batched_needs_the_five_point_beam_stencil():

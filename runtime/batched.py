@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, fields, replace
+from functools import partial
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -339,6 +340,11 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     def at(chunk, j):
         return tuple(None if part is None else part[j] for part in chunk)
 
+    def contact_set(state, chunk, j, known):
+        """F > 0 at a state: its forces if ``known``, else from the kinematics ``chunk`` at
+        step j of it."""
+        return (known if known is not None else forces_now(state, at(chunk, j))) > 0
+
     # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
     k0 = kinematics(st.times[None, :, :1])[0]
     state, forces = stepper.initial_state(beam.dx_m, st.mu, st.P0, st.kt, st.ct, st.uplift,
@@ -366,18 +372,22 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
                                  beam.dx_m, cur)
         chunk = range(first, _chunk_stop(dts, first, steps))
         starts = cur.times[:, first - 1:chunk.stop - 1]
-        ahead, ahead_x = kinematics((starts + scheme.theta * dt).T[..., None])
-        ends, _ = kinematics(cur.times[:, first:chunk.stop].T[..., None])  # the grid's t_{n+1}
+        # at t_{n+θ} and at the grid's t_{n+1}, in one call
+        both, both_x = kinematics(np.concatenate([starts + scheme.theta * dt,
+                                                  cur.times[:, first:chunk.stop]], axis=1
+                                                 ).T[..., None])
+        n = len(chunk)
+        ahead, ends, ahead_x = at(both, slice(None, n)), at(both, slice(n, None)), both_x[:n]
         rounds = batched_step.fixed_point_rounds(
             prepared, ahead, None if st.masses is None else (st.masses, cur.mass, travel))
-        beams = np.empty((len(chunk), *state[0].shape))
-        kept_forces = np.empty((len(chunk), *forces.shape))
-        kept_iterations = np.empty((len(chunk), len(alive)), int)
+        beams = np.empty((n, *state[0].shape))
+        slots = [np.empty((n, *slot.shape)) for slot in state[1]]
+        kept_iterations = np.empty((n, len(alive)), int)
         for j, step in enumerate(chunk):
+            contacts = partial(contact_set, state, ends, j - 1, forces if j == 0 else None)
             state, forces, iterations = stepper.step(prepared, state, at(ahead, j), cur.P0,
                                                      cur.kt, cur.ct, beam.dx_m, cur.uplift,
-                                                     forces > 0, at(rounds, j), cur.mass,
-                                                     travel)
+                                                     contacts, at(rounds, j), cur.mass, travel)
             if iterations.max() > batched_step.MAX_ACTIVE_SET_ITERATIONS:
                 b = int(np.argmax(iterations))
                 axle = int(np.argmax(forces[b] <= 0))
@@ -387,8 +397,11 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
                     f" ({describe_axle(systems[alive[b]], axle)}, x = "
                     f"{ahead_x[j, b, axle]:.4g} m): it kept changing after "
                     f"{batched_step.MAX_ACTIVE_SET_ITERATIONS} iterations")
-            forces = forces_now(state, at(ends, j))
-            beams[j], kept_forces[j], kept_iterations[j] = state[0], forces, iterations
+            beams[j], kept_iterations[j] = state[0], iterations
+            for kept, slot in zip(slots, state[1], strict=True):
+                kept[j] = slot
+        kept_forces = forces_now((beams, slots), ends)  # at the grid's t_{n+1}, all at once
+        forces = kept_forces[-1]
         record(first, beams, kept_forces, ends[0], kept_iterations)
         first = chunk.stop
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")

@@ -45,6 +45,11 @@ def _apply(matrix, vector):
     return np.matmul(matrix, vector[..., None])[..., 0]
 
 
+def _joined(parts):
+    """The slots' parts (..., B, A_s) side by side: (..., B, A)."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=-1)
+
+
 def _modal_load(psi, forces):
     """Σ_a ψ_aj F_a: (B, A, J) and (B, A) to (B, J)."""
     return np.matmul(forces[:, None, :], psi)[:, 0]
@@ -128,11 +133,11 @@ class BatchStep:
                 "rhs": P0 + a * np.einsum("bak,bk->ba", flexibility, P0)}
 
     def wheel_motion(self, vehicles, slots, derivative):
-        """Wheel displacements W u (``derivative`` 0) or velocities W u̇ (1), (B, A), from the
-        slots' states [u, u̇, ü]."""
-        return np.concatenate([_apply(W, state[:, dofs * derivative:dofs * (derivative + 1)])
-                               for (dofs, _), (*_, W), state in zip(self.slots, vehicles, slots,
-                                                                    strict=True)], axis=1)
+        """Wheel displacements W u (``derivative`` 0) or velocities W u̇ (1), (..., B, A), from
+        the slots' states [u, u̇, ü] (..., B, 3d)."""
+        return _joined([_apply(W, state[..., dofs * derivative:dofs * (derivative + 1)])
+                        for (dofs, _), (*_, W), state in zip(self.slots, vehicles, slots,
+                                                             strict=True)])
 
     def axle_forces(self, P0, kt, ct, uplift, vehicles, kinematics, state, mass=None,
                     accel=None):
@@ -140,17 +145,18 @@ class BatchStep:
         ``uplift`` (B, A) (tyres that may lift off). ``kinematics`` is (ψ, ψ', v, r, r', κ) of
         the axles: ψ' is None when no tyre has a damper and no mass is convective (the rates are
         not needed), κ None without convective masses; ``mass`` (B, A) and ``accel`` (B, A,
-        d²x/dt² of the axles) are given when the structure has moving masses."""
+        d²x/dt² of the axles) are given when the structure has moving masses. The state and
+        the kinematics may have steps ahead of the scenario axis (a chunk's)."""
         psi, dpsi, v, r, r_slope, kappa = kinematics
         beam, slots = state
-        force = P0 + kt * (r + _apply(psi, beam[:, 0]) - self.wheel_motion(vehicles, slots, 0))
+        q, q_rate, q_acc = (beam[..., row, :] for row in range(3))
+        force = P0 + kt * (r + _apply(psi, q) - self.wheel_motion(vehicles, slots, 0))
         if dpsi is not None:
-            force = force + ct * (v * (r_slope + _apply(dpsi, beam[:, 0]))
-                                  + _apply(psi, beam[:, 1]) - self.wheel_motion(vehicles,
-                                                                                slots, 1))
+            force = force + ct * (v * (r_slope + _apply(dpsi, q)) + _apply(psi, q_rate)
+                                  - self.wheel_motion(vehicles, slots, 1))
         if self.masses is not None:
-            force = force + mass * self.masses.acceleration(psi, dpsi, kappa, v, accel,
-                                                            beam[:, 0], beam[:, 1], beam[:, 2])
+            force = force + mass * self.masses.acceleration(psi, dpsi, kappa, v, accel, q,
+                                                            q_rate, q_acc)
         return np.where(uplift, np.maximum(force, 0.0), force)
 
     def initial_state(self, dx, mu, P0, kt, ct, uplift, vehicles, kinematics, mass=None,
@@ -174,17 +180,17 @@ class BatchStep:
                 M, _apply(np.swapaxes(W, 1, 2), excess[:, axles])[..., None])[..., 0]
         return state, forces
 
-    def step(self, prepared, state, kinematics, P0, kt, ct, dx, uplift, active, rounds,
+    def step(self, prepared, state, kinematics, P0, kt, ct, dx, uplift, contacts, rounds,
              mass=None, accel=None):
         """Advance the batch from t_n to t_{n+1}: the axle forces at t_{n+θ}, then
         s' = Φ s + Γ f.
 
         ``state`` is (beam, slots): the modes' [q, q̇, q̈] (B, 3, J) and each slot's
         [u, u̇, ü] (B, 3d); ``kinematics`` is (ψ, ψ', v, r, r', κ) of the axles at t_{n+θ}, as
-        in ``axle_forces``; ``active`` the contact set to start from where the exact solve is
-        needed; ``rounds`` the fixed point's (``fixed_point_rounds``) at this step; ``mass``
-        and ``accel`` as in ``axle_forces``. Returns the new state, the forces at t_{n+θ} and
-        the iterations.
+        in ``axle_forces``; ``contacts()`` the contact set (B, A) to start from where the exact
+        solve is needed (called only then); ``rounds`` the fixed point's at this step
+        (``fixed_point_rounds``); ``mass`` and ``accel`` as in ``axle_forces``. Returns the
+        new state, the forces at t_{n+θ} and the iterations.
         """
         beam, slots = state
         psi, dpsi, v, r, r_slope, kappa = kinematics
@@ -195,12 +201,11 @@ class BatchStep:
         rows = self.predicted(dpsi is not None)
         moved = [_apply(main, slot) for (main, _, _), slot in zip(prepared["slots"], slots,
                                                                    strict=True)]
-        w0 = np.concatenate([m[:, :axles] for m, (_, axles) in zip(moved, self.slots,
-                                                                     strict=True)], axis=1)
+        w0 = _joined([m[:, :axles] for m, (_, axles) in zip(moved, self.slots, strict=True)])
         rhs = prepared["rhs"] + kt * (r + _apply(psi, free[:, 0]) - w0)
         if dpsi is not None:  # tyre dampers
-            wd0 = np.concatenate([_apply(wheel_rates, slot) for (_, wheel_rates, _), slot in
-                                  zip(prepared["slots"], slots, strict=True)], axis=1)
+            wd0 = _joined([_apply(wheel_rates, slot) for (_, wheel_rates, _), slot in
+                           zip(prepared["slots"], slots, strict=True)])
             rhs = rhs + ct * (v * (r_slope + _apply(dpsi, free[:, 0])) + _apply(psi, free[:, 1])
                               - wd0)
         masses = None
@@ -208,7 +213,7 @@ class BatchStep:
             rhs = rhs + mass * self.masses.acceleration(psi, dpsi, kappa, v, accel, free[:, 0],
                                                         free[:, 1], free[:, 2])
             masses = (self.masses, mass, accel)
-        forces, iterations = contact_forces(prepared, rhs, kinematics, uplift, active, rounds,
+        forces, iterations = contact_forces(prepared, rhs, kinematics, uplift, contacts, rounds,
                                             masses)
         # then to t_{n+1} (eqs 22–24)
         beam = free[:, rows:] + Gamma * (_modal_load(psi, forces) / dx)[:, None, :]
@@ -298,7 +303,7 @@ def fixed_point_rounds(prepared, kinematics, masses=None):
     return rounds, iterative
 
 
-def contact_forces(prepared, rhs, kinematics, uplift, active, rounds, masses=None):
+def contact_forces(prepared, rhs, kinematics, uplift, contacts, rounds, masses=None):
     """The axle forces at t_{n+θ}: F = rhs − (V − I + D) F, and F ≥ 0 where ``uplift``, with
     the vehicles' part V = I + a H and the deck's D F = Σ_j o_aj (ψᵀF)_j/(Δx e_j), o = c0 ψ +
     c1 ψ' + c2 κ: c0 = a (+ m), c1 = b v (+ m(2γh v + βh² v̇)), c2 = m βh² v², the masses'
@@ -309,8 +314,8 @@ def contact_forces(prepared, rhs, kinematics, uplift, active, rounds, masses=Non
     error after n rounds is at most ρⁿ⁺¹ of F, so each scenario runs its own n of ``rounds``
     (``fixed_point_rounds``: the rounds and where the fixed point may be used). Scenarios
     where it may not, and those where a tyre that may lift off pulls, get the exact active set
-    of ``active_set`` (from ``active``). Returns the forces and the contact-set iterations of
-    each scenario.
+    of ``active_set`` (from the contact set ``contacts()``, called only then). Returns the
+    forces and the contact-set iterations of each scenario.
     """
     psi, dpsi, v, _, _, kappa = kinematics
     inverse, a, scaled = prepared["inverse"], prepared["a"], prepared["scaled"]
@@ -344,5 +349,5 @@ def contact_forces(prepared, rhs, kinematics, uplift, active, rounds, masses=Non
         if c2 is not None:
             response = response + c2[rows, :, None] * (kappa[rows] @ spread)
         forces[rows], iterations[rows] = active_set(response, rhs[rows], uplift[rows],
-                                                    active[rows])
+                                                    contacts()[rows])
     return forces, iterations

@@ -292,17 +292,22 @@ def _prepared(stepper, prepared, rows, scheme, h, dt, dx, st: _Stack):
 
 COMPACT_FRACTION = 1 / 8
 """The batch drops its finished scenarios once they are this share of those running."""
-KINEMATICS_CHUNK = 8
-"""Steps whose axle kinematics, fixed-point rounds and records are computed in one vectorised
-call (they need no state, or only the chunk's): 8 steps of a few hundred scenarios keep the
-temporaries in cache (longer chunks ran slower per step on this project's machine). A chunk
-also ends where a scenario's step length changes, so that its steps share their constants."""
+CHUNK_ROWS = 2048
+"""(Step, scenario) rows of a chunk: steps whose axle kinematics, fixed-point rounds, end
+forces and records are computed in one vectorised call (they need no state, or only the
+chunk's). About 8 steps of a few hundred scenarios keep the temporaries in cache (longer
+chunks ran slower per step on this project's machine); small batches take longer chunks, up to
+MAX_CHUNK_STEPS, as their calls cost more than their rows. A chunk also ends where a scenario's
+step length changes, so that its steps share their constants."""
+MAX_CHUNK_STEPS = 128
 
 
 def _chunk_stop(dts: np.ndarray, first: int, steps: int) -> int:
-    """The step after the chunk that starts at step ``first``: at most KINEMATICS_CHUNK steps,
-    none past ``steps``, all of each scenario's step length at ``first`` (``dts`` (B, S))."""
-    window = dts[:, first - 1:min(first - 1 + KINEMATICS_CHUNK, steps)]
+    """The step after the chunk that starts at step ``first``: of CHUNK_ROWS rows of the
+    running scenarios (``dts`` (B, S): their step lengths), none past ``steps``, all of each
+    scenario's step length at ``first``."""
+    size = max(1, min(MAX_CHUNK_STEPS, CHUNK_ROWS // len(dts)))
+    window = dts[:, first - 1:min(first - 1 + size, steps)]
     differs = (window != window[:, :1]).any(axis=0)
     return first + (int(np.argmax(differs)) if differs.any() else window.shape[1])
 

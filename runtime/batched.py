@@ -345,10 +345,13 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     def at(chunk, j):
         return tuple(None if part is None else part[j] for part in chunk)
 
-    def contact_set(state, chunk, j, known):
-        """F > 0 at a state: its forces if ``known``, else from the kinematics ``chunk`` at
-        step j of it."""
-        return (known if known is not None else forces_now(state, at(chunk, j))) > 0
+    def contact_set(state, chunk, j, known, rows):
+        """F > 0 at a state in scenarios ``rows``: its forces if ``known``, else from the
+        kinematics ``chunk`` at step j of it."""
+        if known is not None:
+            return known[rows] > 0
+        return stepper.axle_forces(*_take((cur.P0, cur.kt, cur.ct, cur.uplift, cur.vehicles,
+                                           at(chunk, j), state, cur.mass, travel), rows)) > 0
 
     # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
     k0 = kinematics(st.times[None, :, :1])[0]

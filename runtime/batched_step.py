@@ -187,10 +187,10 @@ class BatchStep:
 
         ``state`` is (beam, slots): the modes' [q, q̇, q̈] (B, 3, J) and each slot's
         [u, u̇, ü] (B, 3d); ``kinematics`` is (ψ, ψ', v, r, r', κ) of the axles at t_{n+θ}, as
-        in ``axle_forces``; ``contacts()`` the contact set (B, A) to start from where the exact
-        solve is needed (called only then); ``rounds`` the fixed point's at this step
-        (``fixed_point_rounds``); ``mass`` and ``accel`` as in ``axle_forces``. Returns the
-        new state, the forces at t_{n+θ} and the iterations.
+        in ``axle_forces``; ``contacts(rows)`` the contact set of scenarios ``rows`` (R, A) to
+        start from where the exact solve is needed (called only then); ``rounds`` the fixed
+        point's at this step (``fixed_point_rounds``); ``mass`` and ``accel`` as in
+        ``axle_forces``. Returns the new state, the forces at t_{n+θ} and the iterations.
         """
         beam, slots = state
         psi, dpsi, v, r, r_slope, kappa = kinematics
@@ -314,8 +314,8 @@ def contact_forces(prepared, rhs, kinematics, uplift, contacts, rounds, masses=N
     error after n rounds is at most ρⁿ⁺¹ of F, so each scenario runs its own n of ``rounds``
     (``fixed_point_rounds``: the rounds and where the fixed point may be used). Scenarios
     where it may not, and those where a tyre that may lift off pulls, get the exact active set
-    of ``active_set`` (from the contact set ``contacts()``, called only then). Returns the
-    forces and the contact-set iterations of each scenario.
+    of ``active_set`` (from their contact set ``contacts(rows)``, called only then). Returns
+    the forces and the contact-set iterations of each scenario.
     """
     psi, dpsi, v, _, _, kappa = kinematics
     inverse, a, scaled = prepared["inverse"], prepared["a"], prepared["scaled"]
@@ -349,5 +349,5 @@ def contact_forces(prepared, rhs, kinematics, uplift, contacts, rounds, masses=N
         if c2 is not None:
             response = response + c2[rows, :, None] * (kappa[rows] @ spread)
         forces[rows], iterations[rows] = active_set(response, rhs[rows], uplift[rows],
-                                                    contacts()[rows])
+                                                    contacts(rows))
     return forces, iterations

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from profiles import examples
 from scenarios import MODELS, SCHEMES, cases, meshes
 from vbigen.modelgen.errors import InputError
+from vbigen.runtime import batched as batched_module
 from vbigen.runtime import batched_step
 from vbigen.runtime.batched import simulate_batch
 from vbigen.runtime.batched_step import FIXED_POINT_RTOL
@@ -143,6 +144,38 @@ def test_a_scenario_does_not_depend_on_its_batch(batch):
         (alone,) = simulate_batch([case])
         assert together.summary() == alone.summary()
         assert all(np.array_equal(together.midspan[k], alone.midspan[k]) for k in alone.midspan)
+
+
+def assert_same_results(ours, theirs):
+    """Bit for bit: every summary field, the mid-span histories and the axle forces."""
+    for a, b in zip(ours, theirs, strict=True):
+        assert a.summary() == b.summary()
+        assert all(np.array_equal(a.midspan[k], b.midspan[k]) for k in b.midspan)
+        assert a.max_axle_force_n == b.max_axle_force_n
+        assert a.min_axle_force_n == b.min_axle_force_n
+
+
+@settings(max_examples=examples(4), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(batches())
+def test_chunks_of_steps_are_the_step_by_step_solver(batch):
+    """What a chunk computes for all its steps at once (kinematics, fixed-point rounds, the
+    forces at the grid's times, the records) is bit for bit what chunks of one step give."""
+    chunked = simulate_batch(batch)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(batched_module, "CHUNK_ROWS", 1)
+        assert_same_results(chunked, simulate_batch(batch))
+
+
+@settings(max_examples=examples(4), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(batches())
+def test_static_peaks_only_prune_the_maxima_search(batch):
+    """The vehicles' static peaks tighten the recorder's bounds, so fewer steps are evaluated
+    exactly; without them (the per-axle bounds alone) the maxima are bit for bit the same."""
+    pruned = simulate_batch(batch)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(batched_module._Recorder, "_static_peaks_bound",
+                      lambda self, s, b: np.full((2, *s.shape), np.inf))
+        assert_same_results(pruned, simulate_batch(batch))
 
 
 def test_scenarios_keep_the_batchs_layout_when_others_finish():

@@ -436,13 +436,14 @@ class _Recorder:
     it is the reference's. Per step the run keeps r = m ⊙ (q − q_s) (the deck's moment
     factors m) and the forces (positions follow from the time); at the end (``peaks``) the
     maxima over the nodes of each span and the steps are found from bounds: per step the
-    static part's column maxima and the dynamic part's mode maxima bound every load set's
-    maximum, so only steps whose bound can beat the exact value at each scenario's most
-    promising step are evaluated (where the static maximum lies: the loaded nodes of the
-    simple span, the breakpoints of another beam's, ``Deck.loaded_maxima``), and only those
-    whose bound there still can, on every node. The moments at mid-span and over the supports
-    that are unknowns are kept every step (the modal part at the node plus the static influence
-    row at the loaded nodes): the supports' extremes, with the spans' maxima the deck's.
+    static part's column maxima (on the simple span also the vehicles' static peaks) and the
+    dynamic part's mode maxima bound every load set's maximum, so only steps whose bound can
+    beat the exact value at each scenario's most promising step are evaluated (where the
+    static maximum lies: the loaded nodes of the simple span, the breakpoints of another
+    beam's, ``Deck.loaded_maxima``), and only those whose bound there still can, on every
+    node. The moments at mid-span and over the supports that are unknowns are kept every step
+    (the modal part at the node plus the static influence row at the loaded nodes): the
+    supports' extremes, with the spans' maxima the deck's.
 
     The other responses (``responses``, DESIGN §1.8–§1.10) come from the same record and the
     modal accelerations q̈ kept per step: the downward deflection −Σ_j≤J Φ_j (q_j − q_s,j)
@@ -582,8 +583,8 @@ class _Recorder:
 
         Its envelopes are read there whatever the direction: travelling left the axles are at
         L − (s − offset), the mirror image of the layout at s − offset, and on the uniform
-        hinged mesh the FD static moment of a mirrored load at node p is that of the load at
-        node N − p, so the largest over the nodes is the same."""
+        hinged mesh the FD static moment and deflection of a mirrored load at node p are those
+        of the load at node N − p, so their largest over the nodes are the same."""
         return self.st.fronts_m(t, rows, axles=int(np.argmax(self.st.vehicle == vehicle)))
 
     def _first_vehicle_static(self, t: np.ndarray, live: np.ndarray) -> np.ndarray:

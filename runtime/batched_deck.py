@@ -70,7 +70,8 @@ class Deck:
 
     has_envelope = False
     """The first vehicle's static maximum alone comes from ``vehicle_envelope`` (else it is one
-    more load set of the maxima search)."""
+    more load set of the maxima search), and each vehicle's ``static_peaks`` tighten the
+    recorder's bounds."""
     full_fields = True
     """``loaded_maxima`` evaluates every node of a row (else a few: those where its static
     moment may be largest)."""

@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, fields, replace
+from functools import partial
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -76,7 +77,7 @@ class _Stack:
     mass: np.ndarray        # (B, A) kg: the moving mass an axle carries (eqs 4–5), else 0
     uplift: np.ndarray      # (B, A) bool: a tyre that may lift off (never a moving mass)
     # of the whole batch, kept by ``rows``: they set the layout of the step's inputs
-    single: np.ndarray      # (A,) axles of the first vehicle
+    vehicle: np.ndarray     # (A,) the vehicle (slot) of each axle
     rates: bool             # a tyre has a damper or a mass is convective: the kinematics and
     #                         constants carry rates
     masses: batched_step.Masses | None   # the moving masses of the structure
@@ -85,7 +86,7 @@ class _Stack:
         """The constants of scenarios ``keep`` only (the batch's layout unchanged)."""
         return replace(self, vehicles=_take(self.vehicles, keep), **{
             f.name: getattr(self, f.name)[keep] for f in fields(self)
-            if f.name not in ("single", "rates", "masses", "vehicles")})
+            if f.name not in ("vehicle", "rates", "masses", "vehicles")})
 
     def fronts_m(self, t: np.ndarray, rows=slice(None), axles=slice(None)) -> np.ndarray:
         """The front axle's travel coordinate s (m from its entry support, along its travel; x
@@ -234,7 +235,7 @@ def _stack(systems: list[CoupledSystem], grids: list[np.ndarray], deck: Deck) ->
         ct=np.concatenate(ct, axis=1), vehicles=vehicles,
         mass=np.concatenate(mass, axis=1),
         uplift=np.array([[s.uplift] for s in systems]) & ~inertial,
-        single=systems[0].event.axle_vehicle == 0,
+        vehicle=np.array(systems[0].event.axle_vehicle),
         rates=any(c.any() for c in ct) or bool(convective.any()), masses=masses,
     )
 
@@ -277,10 +278,10 @@ def simulate_batch(cases: list[Case], *, midspan: bool = True) -> list[Result]:
         return _simulate_batch(cases, midspan)
 
 
-def _prepared(stepper, prepared, rows, scheme, h, dt, st: _Stack):
+def _prepared(stepper, prepared, rows, scheme, h, dt, dx, st: _Stack):
     """The step's constants with those of scenarios ``rows`` made for their new step lengths
-    h = θΔt, Δt (the others kept)."""
-    new = stepper.prepare(scheme, h[rows], dt[rows], st.mu[rows], st.c[rows], st.k[rows],
+    h = θΔt, Δt (the others kept); dx the element (m)."""
+    new = stepper.prepare(scheme, h[rows], dt[rows], dx, st.mu[rows], st.c[rows], st.k[rows],
                           st.kt[rows], st.ct[rows], _take(st.vehicles, rows), st.P0[rows],
                           st.rates)
     if prepared is None:
@@ -291,10 +292,24 @@ def _prepared(stepper, prepared, rows, scheme, h, dt, st: _Stack):
 
 COMPACT_FRACTION = 1 / 8
 """The batch drops its finished scenarios once they are this share of those running."""
-KINEMATICS_CHUNK = 8
-"""Steps whose axle kinematics are computed in one vectorised call (they need no state): 8
-steps of a few hundred scenarios keep the temporaries in cache (longer chunks ran slower per
-step on this project's machine)."""
+CHUNK_ROWS = 2048
+"""(Step, scenario) rows of a chunk: steps whose axle kinematics, fixed-point rounds, end
+forces and records are computed in one vectorised call (they need no state, or only the
+chunk's). About 8 steps of a few hundred scenarios keep the temporaries in cache (longer
+chunks ran slower per step on this project's machine); small batches take longer chunks, up to
+MAX_CHUNK_STEPS, as their calls cost more than their rows. A chunk also ends where a scenario's
+step length changes, so that its steps share their constants."""
+MAX_CHUNK_STEPS = 128
+
+
+def _chunk_stop(dts: np.ndarray, first: int, steps: int) -> int:
+    """The step after the chunk that starts at step ``first``: of CHUNK_ROWS rows of the
+    running scenarios (``dts`` (B, S): their step lengths), none past ``steps``, all of each
+    scenario's step length at ``first``."""
+    size = max(1, min(MAX_CHUNK_STEPS, CHUNK_ROWS // len(dts)))
+    window = dts[:, first - 1:min(first - 1 + size, steps)]
+    differs = (window != window[:, :1]).any(axis=0)
+    return first + (int(np.argmax(differs)) if differs.any() else window.shape[1])
 
 
 def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
@@ -330,17 +345,26 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
     def at(chunk, j):
         return tuple(None if part is None else part[j] for part in chunk)
 
+    def contact_set(state, chunk, j, known, rows):
+        """F > 0 at a state in scenarios ``rows``: its forces if ``known``, else from the
+        kinematics ``chunk`` at step j of it."""
+        if known is not None:
+            return known[rows] > 0
+        return stepper.axle_forces(*_take((cur.P0, cur.kt, cur.ct, cur.uplift, cur.vehicles,
+                                           at(chunk, j), state, cur.mass, travel), rows)) > 0
+
     # t = 0: beam at rest, vehicles in static equilibrium (as reference.initial_state)
-    k0 = at(kinematics(st.times[None, :, :1])[0], 0)
+    k0 = kinematics(st.times[None, :, :1])[0]
     state, forces = stepper.initial_state(beam.dx_m, st.mu, st.P0, st.kt, st.ct, st.uplift,
-                                          st.vehicles, k0, st.mass, travel)
+                                          st.vehicles, at(k0, 0), st.mass, travel)
     steps = int(st.steps.max())
     record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan,
                        np.array([deck.deflection_scale(s.beam) for s in systems]))
-    record(0, state[0], forces, k0, np.zeros(B, int))
+    record(0, state[0][None], forces[None], k0[0], np.zeros((1, B), int))
     dts = np.stack([step_lengths(t) for t in st.times])
     dt, prepared = np.full((B, 1), np.nan), None
-    for first in range(1, steps + 1, KINEMATICS_CHUNK):
+    first = 1
+    while first <= steps:
         done = cur.steps < first
         if done.sum() >= max(1, len(alive) * COMPACT_FRACTION):  # leave the finished out
             keep = np.flatnonzero(~done)
@@ -349,21 +373,29 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
             roads = _Roads([systems[b] for b in alive])
             dts, dt, prepared, state, forces = _take((dts, dt, prepared, state, forces), keep)
             record.running(alive)
-        chunk = range(first, min(first + KINEMATICS_CHUNK, steps + 1))
+        changed = np.flatnonzero(dts[:, first - 1] != dt[:, 0])
+        if len(changed):  # new step lengths: their scenarios' constants
+            dt = dts[:, first - 1:first]
+            prepared = _prepared(stepper, prepared, changed, scheme, scheme.theta * dt, dt,
+                                 beam.dx_m, cur)
+        chunk = range(first, _chunk_stop(dts, first, steps))
         starts = cur.times[:, first - 1:chunk.stop - 1]
-        ahead, ahead_x = kinematics(
-            (starts + scheme.theta * dts[:, first - 1:chunk.stop - 1]).T[..., None])
-        ends, _ = kinematics(cur.times[:, first:chunk.stop].T[..., None])  # the grid's t_{n+1}
+        # at t_{n+θ} and at the grid's t_{n+1}, in one call
+        both, both_x = kinematics(np.concatenate([starts + scheme.theta * dt,
+                                                  cur.times[:, first:chunk.stop]], axis=1
+                                                 ).T[..., None])
+        n = len(chunk)
+        ahead, ends, ahead_x = at(both, slice(None, n)), at(both, slice(n, None)), both_x[:n]
+        rounds = batched_step.fixed_point_rounds(
+            prepared, ahead, None if st.masses is None else (st.masses, cur.mass, travel))
+        beams = np.empty((n, *state[0].shape))
+        slots = [np.empty((n, *slot.shape)) for slot in state[1]]
+        kept_iterations = np.empty((n, len(alive)), int)
         for j, step in enumerate(chunk):
-            changed = np.flatnonzero(dts[:, step - 1] != dt[:, 0])
-            if len(changed):  # new step lengths: their scenarios' constants
-                dt = dts[:, step - 1:step]
-                prepared = _prepared(stepper, prepared, changed, scheme,
-                                     scheme.theta * dt, dt, cur)
-            k = at(ahead, j)
-            state, forces, iterations = stepper.step(prepared, state, k, cur.P0, cur.kt,
-                                                     cur.ct, beam.dx_m, cur.uplift, forces > 0,
-                                                     cur.mass, travel)
+            contacts = partial(contact_set, state, ends, j - 1, forces if j == 0 else None)
+            state, forces, iterations = stepper.step(prepared, state, at(ahead, j), cur.P0,
+                                                     cur.kt, cur.ct, beam.dx_m, cur.uplift,
+                                                     contacts, at(rounds, j), cur.mass, travel)
             if iterations.max() > batched_step.MAX_ACTIVE_SET_ITERATIONS:
                 b = int(np.argmax(iterations))
                 axle = int(np.argmax(forces[b] <= 0))
@@ -373,9 +405,13 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
                     f" ({describe_axle(systems[alive[b]], axle)}, x = "
                     f"{ahead_x[j, b, axle]:.4g} m): it kept changing after "
                     f"{batched_step.MAX_ACTIVE_SET_ITERATIONS} iterations")
-            k = at(ends, j)
-            forces = forces_now(state, k)
-            record(step, state[0], forces, k, iterations)
+            beams[j], kept_iterations[j] = state[0], iterations
+            for kept, slot in zip(slots, state[1], strict=True):
+                kept[j] = slot
+        kept_forces = forces_now((beams, slots), ends)  # at the grid's t_{n+1}, all at once
+        forces = kept_forces[-1]
+        record(first, beams, kept_forces, ends[0], kept_iterations)
+        first = chunk.stop
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
 
@@ -400,13 +436,14 @@ class _Recorder:
     it is the reference's. Per step the run keeps r = m ⊙ (q − q_s) (the deck's moment
     factors m) and the forces (positions follow from the time); at the end (``peaks``) the
     maxima over the nodes of each span and the steps are found from bounds: per step the
-    static part's column maxima and the dynamic part's mode maxima bound every load set's
-    maximum, so only steps whose bound can beat the exact value at each scenario's most
-    promising step are evaluated (where the static maximum lies: the loaded nodes of the
-    simple span, the breakpoints of another beam's, ``Deck.loaded_maxima``), and only those
-    whose bound there still can, on every node. The moments at mid-span and over the supports
-    that are unknowns are kept every step (the modal part at the node plus the static influence
-    row at the loaded nodes): the supports' extremes, with the spans' maxima the deck's.
+    static part's column maxima (on the simple span also the vehicles' static peaks) and the
+    dynamic part's mode maxima bound every load set's maximum, so only steps whose bound can
+    beat the exact value at each scenario's most promising step are evaluated (where the
+    static maximum lies: the loaded nodes of the simple span, the breakpoints of another
+    beam's, ``Deck.loaded_maxima``), and only those whose bound there still can, on every
+    node. The moments at mid-span and over the supports that are unknowns are kept every step
+    (the modal part at the node plus the static influence row at the loaded nodes): the
+    supports' extremes, with the spans' maxima the deck's.
 
     The other responses (``responses``, DESIGN §1.8–§1.10) come from the same record and the
     modal accelerations q̈ kept per step: the downward deflection −Σ_j≤J Φ_j (q_j − q_s,j)
@@ -437,33 +474,34 @@ class _Recorder:
         self.deflection = np.zeros((steps + 1, B)) if self.mid is not None else None
         self.static_part = 1 / (deck.dx * st.k)  # q_j − q_s,j = q_j + Σ ψ_aj F_a/(Δx k_j)
         self.running(np.arange(B))
-        several = not st.single.all()
+        several = bool(st.vehicle.any())
         #: load sets: the tyre forces, the static loads of every vehicle and, with several
         #: vehicles, those of the first alone, unless its envelope gives all that is needed
         self.load_sets = 3 if several and (self.supports or not deck.has_envelope) else 2
         #: the sets whose maxima are sought over the nodes and steps (the first vehicle's
         #: alone come from its envelope when the deck has one)
         self.sets = 1 + several if deck.has_envelope else self.load_sets
+        #: per vehicle, ``_envelopes`` (when the deck has them)
+        self.envelopes = ([self._envelopes(v) for v in range(int(st.vehicle.max()) + 1)]
+                          if deck.has_envelope else [])
 
     def running(self, rows: np.ndarray) -> None:
         """The scenarios (indices of the batch) that the following steps come from."""
         self.rows = slice(None) if len(rows) == len(self.st.steps) else rows
         self.moment_factor, self.static_factor = self.st.m[rows], self.static_part[rows]
 
-    def __call__(self, step, beam, forces, k, iterations):
-        """Keep step ``step`` of the running scenarios; ``beam`` is their [q, q̇, q̈]
-        (B, 3, J)."""
-        rows, q = self.rows, beam[:, 0]
-        self._keep_responses(step, beam)
-        self.modal[step, rows] = self.moment_factor * (
-            q + np.matmul(forces[:, None, :], k[0])[:, 0] * self.static_factor)
-        self.forces[step, rows] = forces
-        self.iterations[step, rows] = iterations
+    def __call__(self, first, beam, forces, psi, iterations):
+        """Keep the steps from ``first`` on of the running scenarios: ``beam`` their [q, q̇, q̈]
+        (K, B, 3, J), ``forces`` (K, B, A) with the modes at the axles ψ (K, B, A, J), and
+        ``iterations`` (K, B)."""
+        steps, rows, q = slice(first, first + len(beam)), self.rows, beam[:, :, 0]
+        self.acceleration[steps, rows] = beam[:, :, 2]
+        self.modal[steps, rows] = self.moment_factor * (
+            q + np.matmul(forces[..., None, :], psi)[..., 0, :] * self.static_factor)
+        self.forces[steps, rows] = forces
+        self.iterations[steps, rows] = iterations
         if self.deflection is not None:
-            self.deflection[step, rows] = self.deck.at_node(q, self.mid)
-
-    def _keep_responses(self, step, beam) -> None:
-        self.acceleration[step, self.rows] = beam[:, 2]
+            self.deflection[steps, rows] = self.deck.at_node(q, self.mid)
 
     def _positions(self, s, b):
         """The axles' x (m) at steps s of scenarios b (arrays of one shape): (..., A)."""
@@ -475,29 +513,33 @@ class _Recorder:
         P0 = self.st.P0[b]
         sets = [self.forces[s, b], P0]
         if self.load_sets > 2:
-            sets.append(np.where(self.st.single, P0, 0.0))
+            sets.append(np.where(self.st.vehicle == 0, P0, 0.0))
         return self._positions(s, b), np.stack(sets, axis=-1)
 
-    def _bounds(self, steps: slice):
+    def _bounds(self, steps: slice, x, loads, weights, peaks):
         """Cheap per step and scenario: an upper bound of each (span, load set)'s moment
         maximum (S, B, R·K), span-major, and the moments of every load set at the watched
-        nodes (S, B, W, K), or None.
+        nodes (S, B, W, K), or None; at ``steps`` of all scenarios, with the axles' positions
+        x, load sets and point weights (``_loads``, ``Beam.point_weights``) and, with
+        envelopes, ``_static_peaks_bound`` (else None).
 
         A load set's static moment over a span is at most Σ_a F_a times the largest moment
-        per unit force at the axle's point (``Deck.static_bound``); the tyre forces' dynamic one
-        adds ``Deck.moment_bound``.
+        per unit force at the axle's point (``Deck.static_bound``). With envelopes, the static
+        moment being linear in the loads, it is also at most the static loads' largest moment
+        and that bound of the set's difference from them: the lesser of both is kept. The tyre
+        forces' dynamic moment adds ``Deck.moment_bound``.
         """
         deck, modal = self.deck, self.modal[steps]
-        S, B = modal.shape[:2]
-        s, b = np.broadcast_to(np.arange(S)[:, None] + (steps.start or 0), (S, B)), \
-            np.broadcast_to(np.arange(B), (S, B))
-        x, loads = self._loads(s, b)                                     # (S, B, A, ·)
-        i, wl, wr = self.beam.point_weights(x)
-        upper = deck.static_bound(x, i, wl, wr, loads[..., :self.sets])
+        i, wl, wr = weights
+        sets = loads[..., :self.sets]
+        upper = deck.static_bound(x, i, wl, wr, sets)
+        if peaks is not None:
+            np.minimum(upper, peaks[0][..., None, None]
+                       + deck.static_bound(x, i, wl, wr, sets - loads[..., 1:2]), out=upper)
         upper[..., 0] += deck.moment_bound(modal)
         watched = (deck.moments_at(self.watch, modal, i, wl, wr, loads) if len(self.watch)
                    else None)
-        return upper.reshape(S, B, -1), watched
+        return upper.reshape(*x.shape[:2], -1), watched
 
     def _at_loads(self, s: np.ndarray, b: np.ndarray):
         """Exactly, per span, at steps s of scenarios b (``Deck.loaded_maxima``): the dynamic
@@ -524,27 +566,49 @@ class _Recorder:
             self._first_largest(s, b, value[:, r], node[:, r], t, B)
             for r in range(value.shape[1])], strict=True))
 
-    def _first_vehicle_static(self, t: np.ndarray, live: np.ndarray) -> np.ndarray:
-        """The first vehicle's largest static moment alone over each scenario's steps (B,), from
-        its envelope (``SineDeck.vehicle_envelope``), one per distinct axle layout and loads.
-
-        The envelope is read at the front axle's travel coordinate s, whatever the direction:
-        travelling left the axles are at L − (s − offset), the mirror image of the layout at
-        s − offset, and on the uniform hinged mesh the FD static moment of a mirrored load at
-        node p is that of the load at node N − p, so the largest over the nodes is the same."""
+    def _envelopes(self, vehicle: int) -> list:
+        """The scenarios (columns) of each distinct axle layout and loads of one vehicle with
+        their ``SineDeck.vehicle_envelope`` and ``SineDeck.static_peaks``."""
         st, deck = self.st, self.deck
-        front = st.fronts_m(t, axles=int(np.argmax(st.single)))   # (S + 1, B), along its travel
-        front = np.where(live, front, -np.inf)              # −∞: off the bridge, moment 0
+        axles = st.vehicle == vehicle
         groups: dict = {}
         for b in range(len(st.steps)):
-            key = (tuple(st.offset[b, st.single]), tuple(st.P0[b, st.single]))
-            groups.setdefault(key, []).append(b)
-        out = np.zeros(len(st.steps))
-        size = max(1, 16 * ROWS // len(st.steps))
-        for (offsets, loads), columns in groups.items():
-            envelope = deck.vehicle_envelope(np.array(offsets), np.array(loads))
+            groups.setdefault((tuple(st.offset[b, axles]), tuple(st.P0[b, axles])), []).append(b)
+        return [(np.array(columns), deck.vehicle_envelope(np.array(offsets), np.array(loads)),
+                 deck.static_peaks(np.array(offsets), np.array(loads)))
+                for (offsets, loads), columns in groups.items()]
+
+    def _front(self, vehicle: int, t: np.ndarray, rows=slice(None)) -> np.ndarray:
+        """A vehicle's front-axle travel coordinate s (m) at times t of scenarios ``rows``.
+
+        Its envelopes are read there whatever the direction: travelling left the axles are at
+        L − (s − offset), the mirror image of the layout at s − offset, and on the uniform
+        hinged mesh the FD static moment and deflection of a mirrored load at node p are those
+        of the load at node N − p, so their largest over the nodes are the same."""
+        return self.st.fronts_m(t, rows, axles=int(np.argmax(self.st.vehicle == vehicle)))
+
+    def _first_vehicle_static(self, t: np.ndarray, live: np.ndarray) -> np.ndarray:
+        """The first vehicle's largest static moment alone over each scenario's steps (B,), from
+        its envelope (``SineDeck.vehicle_envelope``), one per distinct axle layout and loads."""
+        deck = self.deck
+        front = np.where(live, self._front(0, t), -np.inf)  # −∞: off the bridge, moment 0
+        out = np.zeros(len(self.st.steps))
+        size = max(1, 16 * ROWS // len(self.st.steps))
+        for columns, envelope, _ in self.envelopes[0]:
             out[columns] = np.max([deck.envelope_maximum(envelope, front[a:a + size, columns])
                                    .max(axis=0) for a in range(0, len(front), size)], axis=0)
+        return out
+
+    def _static_peaks_bound(self, s: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Upper bounds of the static loads' largest moment and EI times their largest downward
+        deflection at steps s of scenarios b (S, B), the sums of each vehicle's own
+        (``SineDeck.static_peaks``): (2, S, B)."""
+        t = self.st.times[b, s]
+        out = np.zeros((2, *t.shape))
+        for vehicle, envelopes in enumerate(self.envelopes):
+            front = self._front(vehicle, t, b)
+            for columns, _, peaks in envelopes:
+                out[:, :, columns] += self.deck.peaks_at(peaks, front[:, columns])
         return out
 
     def _largest(self, bound: np.ndarray, exact, t: np.ndarray):
@@ -583,41 +647,43 @@ class _Recorder:
         field = np.abs(self.deck.modal_field(self.acceleration[s, b]))
         return _row_maximum(field)
 
-    def responses(self, t: np.ndarray, live: np.ndarray) -> dict:
+    def _response_bounds(self, steps: slice, x, loads, weights, peaks, live, out: dict
+                         ) -> None:
+        """Into ``out`` (``_sweep``'s): at ``steps`` of all scenarios, with the axles' positions
+        x (S, B, A), the static loads, the point weights and ``_static_peaks_bound`` (or None),
+        the bounds of the downward deflection, of the static loads' and of the |acceleration|
+        (S, B), and the running largest |reaction|, reaction and static loads' reaction of the
+        steps ``live``. The static deflection, linear in the loads, is bounded as the moment
+        in ``_bounds``."""
+        st, deck, beam = self.st, self.deck, self.beam
+        forces, (i, wl, wr) = self.forces[steps], weights
+        static = deck.deflection_bound(i, wl, wr, loads)
+        dynamic = deck.deflection_bound(i, wl, wr, forces)
+        if peaks is not None:
+            np.minimum(static, peaks[1], out=static)
+            np.minimum(dynamic, peaks[1] + deck.deflection_bound(i, wl, wr, forces - loads),
+                       out=dynamic)
+        out["dynamic"][steps] = (dynamic / self.scale
+                                 + deck.dynamic_bound(self.modal[steps] / st.m))
+        out["static"][steps] = static / self.scale
+        out["moving"][steps] = deck.dynamic_bound(self.acceleration[steps])
+        inertia = (st.mu * deck.dx)[None] * np.einsum("sbj,jk->sbk", self.acceleration[steps],
+                                                      deck.reaction_shapes)
+        ok = live[..., None]
+        both = axle_reactions(beam, x[..., None, :], np.stack([forces, loads], axis=-2))
+        dynamic_reactions = both[..., 0, :] + inertia
+        np.maximum(out["shear"], np.where(ok, np.abs(dynamic_reactions), 0.0).max(axis=0),
+                   out=out["shear"])
+        for key, reactions in (("reaction", dynamic_reactions),
+                               ("static_reaction", both[..., 1, :])):
+            np.maximum(out[key], np.where(ok, reactions, -np.inf).max(axis=0), out=out[key])
+
+    def responses(self, bounds: dict, t: np.ndarray, live: np.ndarray) -> dict:
         """Per scenario (B,): the largest downward deflection and the static loads', the
         largest |acceleration| with its node and time, and per support (B, supports) the
-        largest |reaction|, the largest reaction and the static loads' largest; in row chunks,
-        as ``peaks``."""
-        st, deck, beam = self.st, self.deck, self.beam
-        B = len(st.steps)
-        size = max(1, ROWS // B)
-        shape = (len(t), B)
-        dynamic, static, moving = np.empty(shape), np.empty(shape), np.empty(shape)
-        supports = (B, len(beam.support_nodes))
-        shear, reaction = np.zeros(supports), np.full(supports, -np.inf)
-        static_reaction = np.full(supports, -np.inf)
-        for a in range(0, len(t), size):
-            rows = slice(a, a + size)
-            s, b = np.broadcast_to(np.arange(a, min(a + size, len(t)))[:, None],
-                                   (min(size, len(t) - a), B)), \
-                np.broadcast_to(np.arange(B), (min(size, len(t) - a), B))
-            x = self._positions(s, b)                                         # (S, B, A)
-            forces, loads = self.forces[rows], np.broadcast_to(st.P0, x.shape)
-            i, wl, wr = beam.point_weights(x)
-            dynamic[rows] = (deck.deflection_bound(i, wl, wr, forces) / self.scale
-                             + deck.dynamic_bound(self.modal[rows] / st.m))
-            static[rows] = deck.deflection_bound(i, wl, wr, loads) / self.scale
-            moving[rows] = deck.dynamic_bound(self.acceleration[rows])
-            inertia = (st.mu * deck.dx)[None] * np.einsum("sbj,jk->sbk",
-                                                          self.acceleration[rows],
-                                                          deck.reaction_shapes)
-            ok = live[rows][..., None]
-            dynamic_reactions = axle_reactions(beam, x, forces) + inertia
-            np.maximum(shear, np.where(ok, np.abs(dynamic_reactions), 0.0).max(axis=0),
-                       out=shear)
-            for out, reactions in ((reaction, dynamic_reactions),
-                                   (static_reaction, axle_reactions(beam, x, loads))):
-                np.maximum(out, np.where(ok, reactions, -np.inf).max(axis=0), out=out)
+        largest |reaction|, the largest reaction and the static loads' largest; from the
+        bounds and reactions of ``_sweep``."""
+        dynamic, static, moving = bounds["dynamic"], bounds["static"], bounds["moving"]
         dead = ~live
         dynamic[dead], static[dead], moving[dead] = -np.inf, -np.inf, -np.inf
         deflection, _, _ = self._largest(dynamic, self._deflection_at, t)
@@ -625,28 +691,44 @@ class _Recorder:
         acceleration, node, when = self._largest(moving, self._acceleration_at, t)
         return {"deflection": deflection, "static_deflection": static_deflection,
                 "acceleration": acceleration, "acceleration_node": node,
-                "t_acceleration": when, "shear": shear, "reaction": reaction,
-                "static_reaction": static_reaction}
+                "t_acceleration": when, "shear": bounds["shear"],
+                "reaction": bounds["reaction"], "static_reaction": bounds["static_reaction"]}
 
-    def _watched(self, live: np.ndarray):
-        """Every step's bounds (S + 1, B, R·K, −inf once a scenario has ended), the mid-span
-        moments of the tyre forces and static loads (S + 1, B, 2) or None, and over each of
-        ``supports`` the largest and the most hogging moment of every load set, (2, B, H, K)
-        with the steps of the tyre forces' (2, B, H), the earliest on a tie (the most hogging
-        as the largest of −M)."""
-        B, H = len(self.st.steps), len(self.supports)
-        size = max(1, ROWS // B)  # steps per call of _bounds
+    def _sweep(self, live: np.ndarray):
+        """One pass over the steps in row chunks whose axle positions, load sets and weights
+        serve ``_bounds`` and ``_response_bounds``: every step's moment bounds (S + 1, B, R·K,
+        −inf once a scenario has ended), the mid-span moments of the tyre forces and static
+        loads (S + 1, B, 2) or None, and over each of ``supports`` the largest and the most
+        hogging moment of every load set, (2, B, H, K) with the steps of the tyre forces'
+        (2, B, H), the earliest on a tie (the most hogging as the largest of −M); and the
+        responses' bounds and reactions for ``responses``."""
+        B, H, S = len(self.st.steps), len(self.supports), len(live)
+        size = max(1, ROWS // B)  # steps per chunk
         uppers, mids = [], []
         extremes = np.full((2, B, H, self.load_sets), -np.inf)
         when = np.zeros((2, B, H), int)
-        for a in range(0, len(live), size):
-            upper, watched = self._bounds(slice(a, a + size))
+        supports = (B, len(self.beam.support_nodes))
+        responses = {"dynamic": np.empty((S, B)), "static": np.empty((S, B)),
+                     "moving": np.empty((S, B)), "shear": np.zeros(supports),
+                     "reaction": np.full(supports, -np.inf),
+                     "static_reaction": np.full(supports, -np.inf)}
+        for a in range(0, S, size):
+            steps = slice(a, a + size)
+            n = min(size, S - a)
+            s, b = np.broadcast_to(np.arange(a, a + n)[:, None], (n, B)), \
+                np.broadcast_to(np.arange(B), (n, B))
+            x, loads = self._loads(s, b)                                  # (S, B, A, ·)
+            weights = self.beam.point_weights(x)
+            peaks = self._static_peaks_bound(s, b) if self.envelopes else None
+            upper, watched = self._bounds(steps, x, loads, weights, peaks)
+            self._response_bounds(steps, x, loads[..., 1], weights, peaks, live[steps],
+                                  responses)
             uppers.append(upper)
             if self.mid is not None:
                 mids.append(watched[:, :, 0, :2])
             if H:
                 moments = watched[:, :, -H:]
-                signed = np.where(live[a:a + size, None, :, None, None],
+                signed = np.where(live[steps, None, :, None, None],
                                   np.stack([moments, -moments], axis=1), -np.inf)
                 step = np.argmax(signed[..., 0], axis=0) + a          # (2, B, H)
                 higher = signed[..., 0].max(axis=0) > extremes[..., 0]
@@ -654,7 +736,7 @@ class _Recorder:
                 extremes = np.maximum(extremes, signed.max(axis=0))
         upper = np.where(live[..., None], np.concatenate(uppers), -np.inf)
         extremes[1] *= -1
-        return upper, (np.concatenate(mids) if mids else None), extremes, when
+        return upper, (np.concatenate(mids) if mids else None), extremes, when, responses
 
     def _moment_maxima(self, upper: np.ndarray, t: np.ndarray, live: np.ndarray):
         """Per scenario and span (B, R): the largest dynamic moment, its node and time, and
@@ -703,9 +785,9 @@ class _Recorder:
         the supports' reactions and hogging (``SpanEffect``, ``SupportEffect``)."""
         st, deck, beam, t = self.st, self.deck, self.beam, self.st.times.T  # (S + 1, B)
         live = np.arange(len(t))[:, None] <= st.steps
-        upper, mid, extremes, when = self._watched(live)
+        upper, mid, extremes, when, bounds = self._sweep(live)
         best, node, t_max, static, single = self._moment_maxima(upper, t, live)
-        more = self.responses(t, live)
+        more = self.responses(bounds, t, live)
         high, low = extremes
         nodes = self.watch[len(self.watch) - len(self.supports):]
         out = []

@@ -68,7 +68,8 @@ class Deck:
 
     has_envelope = False
     """The first vehicle's static maximum alone comes from ``vehicle_envelope`` (else it is one
-    more load set of the maxima search)."""
+    more load set of the maxima search), and each vehicle's ``static_peaks`` tighten the
+    recorder's bounds."""
     full_fields = True
     """``loaded_maxima`` evaluates every node of a row (else a few: those where its static
     moment may be largest)."""
@@ -81,7 +82,7 @@ class Deck:
         self.n = beam.n_unknowns
         self.shapes = np.ascontiguousarray(np.array(beam.modal_shapes)[:, :modes])   # (n, J)
         self.moment_shapes = np.ascontiguousarray(moment_shapes)                      # (n, J)
-        self.interpolation = self._interpolation(self.shapes)                     # (2J, N + 1)
+        self.interpolation = self._interpolation(self.shapes)                     # (N + 1, 2J)
         self.curvature_interpolation = self._interpolation(curvature_shapes)
         self.x = np.array(beam.node_positions_m)                                     # (n,)
         # Σ_q R_s(x_q) (m_q/μ) Φ_j(x_q): each mode's share of each support's reaction
@@ -93,35 +94,36 @@ class Deck:
         self.spans = tuple(slice(int(u[0]), int(u[-1]) + 1) for u in beam.span_unknowns)
 
     def _interpolation(self, shapes: np.ndarray) -> np.ndarray:
-        """(2J, N + 1): at column n = 0..N−1 the J shapes at node n (rows < J) and their rise to
-        node n + 1 (rows ≥ J), zero at the nodes that do not move (rigid supports, as
-        ``Beam.point_weights``); column N is zero, for points off the deck."""
+        """(N + 1, 2J): at row n = 0..N−1 the J shapes at node n (columns < J) and their rise
+        to node n + 1 (columns ≥ J), zero at the nodes that do not move (rigid supports, as
+        ``Beam.point_weights``); row N is zero, for points off the deck. A point's row is one
+        contiguous read."""
         lay, N = self.beam.layout, self.beam.elements
         nodal = np.zeros((self.modes, N + 1))
         nodal[:, lay.first:lay.last + 1] = np.where(self.beam.pinned, 0.0, shapes.T)
-        return np.concatenate([np.concatenate([nodal[:, :-1], np.diff(nodal, axis=1)]),
-                               np.zeros((2 * self.modes, 1))], axis=1)
+        return np.ascontiguousarray(np.concatenate([
+            np.concatenate([nodal[:, :-1], np.diff(nodal, axis=1)]),
+            np.zeros((2 * self.modes, 1))], axis=1).T)
 
     def at_points(self, x_m: np.ndarray, slopes: bool, curvatures: bool = False):
         """ψ_j = Φ_j(x) of the integrated modes at points x (..., J), linear between nodes;
         with ``slopes`` dψ_j/dx in 1/m, with ``curvatures`` the modes' y'' interpolated
         likewise (else None); all zero off the deck."""
         node, xi, on_span = self.beam.element_at(x_m)
-        column = np.where(on_span, node, self.beam.elements)
-        psi, rise = self._interpolate(self.interpolation, column, xi)
-        kappa = (self._interpolate(self.curvature_interpolation, column, xi)[0]
-                 if curvatures else None)
-        return (psi, np.ascontiguousarray(np.moveaxis(rise, 0, -1)) / self.dx if slopes
-                else None, kappa)
+        row = np.where(on_span, node, self.beam.elements)
+        psi, rise = self._interpolate(self.interpolation, row, xi)
+        kappa = self._interpolate(self.curvature_interpolation, row, xi)[0] if curvatures \
+            else None
+        return psi, rise / self.dx if slopes else None, kappa
 
-    def _interpolate(self, table, column, xi):
-        """The values at the points (..., J), modes last and contiguous as the step reads
-        them, and their rise over the element (J, ...)."""
-        columns = table.take(column, axis=1)
-        rise = columns[self.modes:]
-        value = rise * xi
-        value += columns[:self.modes]
-        return np.ascontiguousarray(np.moveaxis(value, 0, -1)), rise
+    def _interpolate(self, table, row, xi):
+        """The values at the points (..., J), modes last as the step reads them, and their
+        rise over the element (..., J)."""
+        rows = table.take(row, axis=0)
+        rise = rows[..., self.modes:]
+        value = rise * xi[..., None]
+        value += rows[..., :self.modes]
+        return value, rise
 
     def at_node(self, coefficients: np.ndarray, node: int) -> np.ndarray:
         """Σ_j≤J c_j Φ_j at one node, (..., J) → (...), summed the same way whatever the
@@ -282,8 +284,7 @@ class SineDeck(Deck):
         two nodes with weights linear in x_f, so the FD static moment at each loaded node is a
         line M_p = a_p + c_p x_f there. Returns b (m) and a (N·m), c (N) per interval and node.
         """
-        nodes = np.arange(self.n + 2) * self.dx                      # supports included
-        breaks = np.unique((nodes[:, None] + offsets_m[None, :]).ravel())
+        breaks = self.breakpoints(offsets_m)
         width = np.diff(breaks)
         probes = np.stack([breaks[:-1] + width / 4, breaks[:-1] + 3 * width / 4])  # (2, K)
         i, wl, wr = self.beam.point_weights(probes[..., None] - offsets_m)
@@ -304,6 +305,36 @@ class SineDeck(Deck):
         k = np.clip(k, 0, len(breaks) - 2)
         values = (intercept[k] + slope[k] * front_m[..., None]).max(axis=-1)
         return np.where(inside, np.maximum(values, 0.0), 0.0)
+
+    def breakpoints(self, offsets_m: np.ndarray) -> np.ndarray:
+        """The front positions x_f (m) where an axle of a vehicle (offsets behind its front)
+        is on a node, supports included, sorted."""
+        nodes = np.arange(self.n + 2) * self.dx
+        return np.unique((nodes[:, None] + offsets_m[None, :]).ravel())
+
+    def static_peaks(self, offsets_m: np.ndarray, loads_n: np.ndarray):
+        """Bounds of one vehicle's largest static moment and EI times its largest downward
+        deflection over the nodes as its front axle moves. Between consecutive breakpoints b_k
+        every load stays on the same two nodes with weights linear in x_f, so both fields are
+        linear in x_f at every node there, and their largest over the nodes is at most the
+        larger of their largest at b_k and b_{k+1}. Returns b (K + 1,) and those bounds (2, K),
+        at least 0."""
+        breaks = self.breakpoints(offsets_m)
+        i, wl, wr = self.beam.point_weights(breaks[:, None] - offsets_m)
+        loads = np.broadcast_to(loads_n, wl.shape)
+        _, moments = self.static_moment_at_loads(i, wl, wr, loads[..., None])
+        at = np.maximum(np.stack([moments[..., 0].max(axis=1),
+                                  self.deflection_field(i, wl, wr, loads).max(axis=1)]), 0.0)
+        return breaks, np.maximum(at[:, :-1], at[:, 1:])
+
+    @staticmethod
+    def peaks_at(peaks, front_m: np.ndarray) -> np.ndarray:
+        """``static_peaks``'s bounds (2, ...) at front positions x_f (0 off the deck)."""
+        breaks, bounds = peaks
+        k = np.searchsorted(breaks, front_m, side="right") - 1
+        inside = (k >= 0) & (k < len(breaks) - 1)
+        return np.where(inside, np.take(bounds, np.clip(k, 0, bounds.shape[1] - 1), axis=1),
+                        0.0)
 
     def influence(self, at: np.ndarray, nodes: np.ndarray) -> np.ndarray:
         """FD static moment at unknowns ``at`` (B, P) per unit force at ``nodes`` (B, Q), m."""

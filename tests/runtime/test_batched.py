@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from profiles import examples
 from scenarios import MODELS, SCHEMES, cases, meshes
 from vbigen.modelgen.errors import InputError
+from vbigen.runtime import batched as batched_module
 from vbigen.runtime import batched_step
 from vbigen.runtime.batched import simulate_batch
 from vbigen.runtime.batched_step import FIXED_POINT_RTOL
@@ -143,6 +144,38 @@ def test_a_scenario_does_not_depend_on_its_batch(batch):
         (alone,) = simulate_batch([case])
         assert together.summary() == alone.summary()
         assert all(np.array_equal(together.midspan[k], alone.midspan[k]) for k in alone.midspan)
+
+
+def assert_same_results(ours, theirs):
+    """Bit for bit: every summary field, the mid-span histories and the axle forces."""
+    for a, b in zip(ours, theirs, strict=True):
+        assert a.summary() == b.summary()
+        assert all(np.array_equal(a.midspan[k], b.midspan[k]) for k in b.midspan)
+        assert a.max_axle_force_n == b.max_axle_force_n
+        assert a.min_axle_force_n == b.min_axle_force_n
+
+
+@settings(max_examples=examples(4), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(batches())
+def test_chunks_of_steps_are_the_step_by_step_solver(batch):
+    """What a chunk computes for all its steps at once (kinematics, fixed-point rounds, the
+    forces at the grid's times, the records) is bit for bit what chunks of one step give."""
+    chunked = simulate_batch(batch)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(batched_module, "CHUNK_ROWS", 1)
+        assert_same_results(chunked, simulate_batch(batch))
+
+
+@settings(max_examples=examples(4), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(batches())
+def test_static_peaks_only_prune_the_maxima_search(batch):
+    """The vehicles' static peaks tighten the recorder's bounds, so fewer steps are evaluated
+    exactly; without them (the per-axle bounds alone) the maxima are bit for bit the same."""
+    pruned = simulate_batch(batch)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(batched_module._Recorder, "_static_peaks_bound",
+                      lambda self, s, b: np.full((2, *s.shape), np.inf))
+        assert_same_results(pruned, simulate_batch(batch))
 
 
 def test_scenarios_keep_the_batchs_layout_when_others_finish():
@@ -296,6 +329,29 @@ def test_vehicle_envelope_is_the_loaded_nodes_maximum(moment_stencil):
     expected = np.maximum(moments[..., 0].max(axis=1), 0.0)
     found = deck.envelope_maximum(deck.vehicle_envelope(offsets, loads), front)
     assert np.allclose(found, expected, rtol=0, atol=1e-12 * expected.max())
+
+
+def test_static_peaks_bound_the_static_maxima():
+    """The recorder's cheap bounds of a vehicle's largest static moment and deflection, the
+    peaks of the interval of breakpoints that holds the front axle, are at least the exact FD
+    maxima (at the loaded nodes, over every node) wherever the vehicle is, to the recorder's
+    rounding margin (1e-12 of the bound), and 0 off the deck."""
+    from vbigen.runtime.batched_deck import SineDeck
+    from vbigen.runtime.bridge import beam_from_preset
+
+    beam = beam_from_preset("paper-15", elements=40)
+    deck = SineDeck(beam, 4)
+    offsets, loads = np.array([0.0, 0.2, 3.5, 4.8]), np.array([3e4, 5e4, 8e4, 8e4])
+    front = np.r_[np.random.default_rng(3).uniform(-1.0, 21.0, 400),
+                  deck.breakpoints(offsets)]
+    i, wl, wr = beam.point_weights(front[:, None] - offsets)
+    forces = np.broadcast_to(loads, i.shape)
+    _, moments = deck.static_moment_at_loads(i, wl, wr, forces[..., None])
+    exact = np.maximum(np.stack([moments[..., 0].max(axis=1),
+                                 deck.deflection_field(i, wl, wr, forces).max(axis=1)]), 0.0)
+    bound = deck.peaks_at(deck.static_peaks(offsets, loads), front)
+    assert (bound * (1 + 1e-12) >= exact).all()
+    assert (bound[:, (front < 0) | (front > 15.0 + offsets[-1])] == 0.0).all()
 
 
 def test_batched_needs_the_five_point_beam_stencil():

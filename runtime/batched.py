@@ -263,10 +263,11 @@ class _Roads:
         return r, r_slope
 
 
-def simulate_batch(cases: list[Case], *, midspan: bool = True) -> list[Result]:
+def simulate_batch(cases: list[Case], *, midspan: bool = True, progress=None) -> list[Result]:
     """Run many cases of one structure together; results in the order of ``cases``.
 
-    ``midspan``: keep the mid-span histories (``Result.midspan``).
+    ``midspan``: keep the mid-span histories (``Result.midspan``); ``progress``, if given, is
+    called with the number of time steps the batch advanced since its last call.
 
     BLAS runs on one thread here: the products are small, threaded OpenBLAS loses far more to
     waiting for a busy core than it gains on them, and parallelism belongs to whole batches
@@ -275,7 +276,7 @@ def simulate_batch(cases: list[Case], *, midspan: bool = True) -> list[Result]:
     if not cases:
         return []
     with threadpool_limits(limits=1, user_api="blas"):
-        return _simulate_batch(cases, midspan)
+        return _simulate_batch(cases, midspan, progress)
 
 
 def _prepared(stepper, prepared, rows, scheme, h, dt, dx, st: _Stack):
@@ -312,7 +313,7 @@ def _chunk_stop(dts: np.ndarray, first: int, steps: int) -> int:
     return first + (int(np.argmax(differs)) if differs.any() else window.shape[1])
 
 
-def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
+def _simulate_batch(cases: list[Case], midspan: bool, progress) -> list[Result]:
     _check_structure(cases)
     systems = [CoupledSystem(c.beam, c.event, c.scheme, c.dt_s, c.uplift) for c in cases]
     scheme, beam = cases[0].scheme, cases[0].beam
@@ -412,6 +413,8 @@ def _simulate_batch(cases: list[Case], midspan: bool) -> list[Result]:
         forces = kept_forces[-1]
         record(first, beams, kept_forces, ends[0], kept_iterations)
         first = chunk.stop
+        if progress is not None:
+            progress(len(chunk))
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
 

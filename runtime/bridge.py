@@ -554,9 +554,10 @@ class Beam:
         """(..., supports, A): the reaction of each support per unit force at each point x
         (``reaction_influence`` interpolated like the load; zero off [0, L])."""
         node, xi, inside = self.element_at(x_m)
-        R = self.reaction_influence
-        w = np.where(inside, 1 - xi, 0.0), np.where(inside, xi, 0.0)
-        return np.moveaxis(w[0] * R[:, node] + w[1] * R[:, node + 1], 0, -2)
+        left, right = np.where(inside, 1 - xi, 0.0), np.where(inside, xi, 0.0)
+        # one support's row at a time: a gather from a contiguous row, a contiguous result
+        return np.stack([left * row[node] + right * row[node + 1]
+                         for row in self.reaction_influence], axis=-2)
 
 
 @lru_cache(maxsize=4)

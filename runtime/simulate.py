@@ -50,7 +50,7 @@ def _simulate(case: Case, keep_history: bool, progress) -> Result:
     if case.method == "batched":
         from .batched import simulate_batch
 
-        return simulate_batch([case])[0]
+        return simulate_batch([case], progress=progress)[0]
     system = CoupledSystem(case.beam, case.event, case.scheme, case.dt_s, case.uplift)
     if case.method == "newton":
         from .newton import simulate_newton

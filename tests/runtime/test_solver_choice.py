@@ -61,3 +61,10 @@ def test_the_command_says_the_solver_was_chosen(tmp_path, capsys):
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     assert main(["simulate", str(path)]) == 0
     assert "solver: batched with every mode (solver.method = auto" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("method", ["batched", "reference"])
+def test_progress_counts_every_step(method):
+    done = []
+    result = simulate(raw(method=method), progress=done.append)
+    assert sum(done) == result.steps and len(done) > 1

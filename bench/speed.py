@@ -7,7 +7,8 @@ the paper study and its cost per scenario-step.
    4000 steps per crossing, 30–60 m/s, against the 0.5 m/s sweep and a 0.1 m/s sweep
    (``bench/critical_speed.py``'s smooth case): wall time, simulations, CIS, objective.
 2. ``vbigen simulate`` of the built-in default case as a user runs it: a new interpreter each
-   time (wall time including its start and imports, best of ``REPEATS``), and the DAF of the
+   time (wall time including its start and imports, best of ``REPEATS`` after one run that
+   leaves the bytecode cache, as an installed package has it, written), and the DAF of the
    automatic solver choice against the reference solver's, in this process.
 3. ``vbigen study paper`` (the full grid, into a temporary directory): wall time, runs,
    scenario-steps and the worker time per scenario-step (running phase × workers /
@@ -17,6 +18,7 @@ the paper study and its cost per scenario-step.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -32,12 +34,14 @@ REPEATS = 3
 
 
 def one_crossing() -> None:
+    command = [Path(sys.executable).parent / "vbigen", "simulate"]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     walls = []
-    for _ in range(REPEATS):
+    for _ in range(REPEATS + 1):
         start = time.perf_counter()
-        subprocess.run([Path(sys.executable).parent / "vbigen", "simulate"], check=True,
-                       stdout=subprocess.DEVNULL)
+        subprocess.run(command, check=True, stdout=subprocess.DEVNULL, env=env)
         walls.append(time.perf_counter() - start)
+    walls = walls[1:]  # the first writes the bytecode cache
     chosen = as_case(files("vbigen.runtime").joinpath("default_case.toml"))
     automatic, reference = simulate(chosen), simulate(chosen.with_method("reference"))
     print(f"\nvbigen simulate (default case, {automatic.steps} steps): wall "

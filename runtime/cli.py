@@ -88,11 +88,14 @@ def _simulate(args) -> int:
                          "are arrays in the JSON object)")
     path = args.case or files("vbigen.runtime").joinpath("default_case.toml")
     case = load_case(Path(str(path)))
-    from tqdm import tqdm
+    if sys.stderr.isatty():  # a progress bar for a person watching (tqdm is slow to import)
+        from tqdm import tqdm
 
-    with tqdm(total=case.steps, unit="step", desc="simulate", delay=1.0,
-              disable=not sys.stderr.isatty(), leave=False) as bar:
-        result = simulate(case, progress=bar.update)
+        with tqdm(total=case.steps, unit="step", desc="simulate", delay=1.0,
+                  leave=False) as bar:
+            result = simulate(case, progress=bar.update)
+    else:
+        result = simulate(case)
     forces = simulate(case.with_moving_forces()) if case.has_moving_masses else None
     for warning in result.warnings:
         print(f"vbigen: warning: {warning}", file=sys.stderr)

@@ -32,12 +32,12 @@ from dataclasses import dataclass, fields, replace
 from functools import partial
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from ..modelgen.errors import InputError
 from . import batched_step
 from .batched_deck import Deck, deck_for, local_moment_factor
 from .batched_step import BatchStep
+from .blas import one_blas_thread
 from .case import BRIDGE_KEYS, Case
 from .coupling import CoupledSystem
 from .events import travel_to_x_m
@@ -267,15 +267,12 @@ def simulate_batch(cases: list[Case], *, midspan: bool = True, progress=None) ->
     """Run many cases of one structure together; results in the order of ``cases``.
 
     ``midspan``: keep the mid-span histories (``Result.midspan``); ``progress``, if given, is
-    called with the number of time steps the batch advanced since its last call.
-
-    BLAS runs on one thread here: the products are small, threaded OpenBLAS loses far more to
-    waiting for a busy core than it gains on them, and parallelism belongs to whole batches
-    instead.
+    called with the number of time steps the batch advanced since its last call. BLAS runs on
+    one thread (``blas``); SciPy is needed for the modes of a beam other than the simple span.
     """
     if not cases:
         return []
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread(uses_scipy=not cases[0].beam.is_simple):
         return _simulate_batch(cases, midspan, progress)
 
 

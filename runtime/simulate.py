@@ -5,9 +5,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from threadpoolctl import threadpool_limits
-
 from ..modelgen.errors import InputError
+from .blas import one_blas_thread
 from .case import Case, case_from_dict, load_case
 from .coupling import CoupledSystem
 from .results import Result, evaluate
@@ -41,7 +40,9 @@ def simulate(case: Case | dict | str | Path, *, keep_history: bool = False,
     case = as_case(case)
     if keep_history and case.method_chosen and case.method == "batched":
         case = case.with_method("reference")
-    with threadpool_limits(limits=1, user_api="blas"):  # small products: see batched.py
+    # SciPy factorises for the reference and Newton solvers and on beams other than the
+    # simple span
+    with one_blas_thread(uses_scipy=case.method != "batched" or not case.beam.is_simple):
         return dataclasses.replace(_simulate(case, keep_history, progress),
                                    warnings=case.warnings)
 

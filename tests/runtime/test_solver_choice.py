@@ -68,3 +68,25 @@ def test_progress_counts_every_step(method):
     done = []
     result = simulate(raw(method=method), progress=done.append)
     assert sum(done) == result.steps and len(done) > 1
+
+
+def test_the_reference_runs_on_one_blas_thread_whether_or_not_scipy_was_loaded(tmp_path):
+    """SciPy brings its own OpenBLAS and is imported lazily: a run in a fresh interpreter, where
+    the reference solver loads it, gives the same numbers bit for bit as one after SciPy was
+    loaded (the one-thread limit covers it; threaded BLAS sums in another order)."""
+    import json
+    import subprocess
+    import sys
+
+    import scipy.linalg  # noqa: F401  (loaded before the run here)
+
+    case = raw(method="reference")
+    case["bridge"] = {"preset": "paper-25"}
+    code = ("import json, sys\nfrom vbigen.runtime.simulate import simulate\n"
+            "assert 'scipy' not in sys.modules\n"
+            f"r = simulate({case!r})\n"
+            "print(json.dumps([r.max_moment_n_m, r.max_deflection_m]))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, cwd=tmp_path)
+    here = simulate(case)
+    assert json.loads(done.stdout) == [here.max_moment_n_m, here.max_deflection_m]

@@ -326,8 +326,10 @@ class _Builder:
         if symbolic is sympy.exp and args[0].expr.has(sympy.exp, sympy.log):
             self.refuse(f"`{self.segment(node)}`, an exp of an exp or a log",
                         f"{ALLOWED}; a power is written with **")
-        return _Term(symbolic(*(a.expr for a in args)),
-                     self.evaluate(node, args, lambda: numeric(*(a.value for a in args))))
+        expr = symbolic(*(a.expr for a in args))
+        if not one:  # SymPy's Min/Max may factor out an inner Max/Min left unevaluated
+            expr = expr.doit()  # (Max(Min(x, 0), Min(x, 1)) → Min(x, Max(0, 1)) → Min(1, x))
+        return _Term(expr, self.evaluate(node, args, lambda: numeric(*(a.value for a in args))))
 
     def evaluate(self, node: ast.expr, operands: list[_Term],
                  value: Callable[[], float]) -> float | None:

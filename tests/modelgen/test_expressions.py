@@ -19,7 +19,7 @@ import mpmath
 import pytest
 import sympy
 from guards import guard_each_test
-from hypothesis import assume, event, given, settings
+from hypothesis import assume, event, example, given, settings
 from hypothesis import strategies as st
 from vbigen.modelgen import expressions
 from vbigen.modelgen.description import load_description, parse_description
@@ -525,7 +525,8 @@ def test_generated_expressions_agree_with_a_reference_evaluation(tree, values):
 
 @fuzz_settings(100)
 @given(st.recursive(LEAVES, grow, max_leaves=4), st.recursive(LEAVES, grow, max_leaves=4))
-def test_what_sympy_prints_of_accepted_fields_reads_back(mass, lever):
+@example(mass="m", lever=("max", (("min", ("x1", "0")), ("min", ("x1", "1")))))  # SymPy's
+def test_what_sympy_prints_of_accepted_fields_reads_back(mass, lever):  # unevaluated Max(0, 1)
     """A matrix entry is an expanded product of fields, mass × lever arm²: its printed text
     is read back as the same expression."""
     try:

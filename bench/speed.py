@@ -8,8 +8,8 @@ the paper study and its cost per scenario-step.
    (``bench/critical_speed.py``'s smooth case): wall time, simulations, CIS, objective.
 2. ``vbigen simulate`` of the built-in default case as a user runs it: a new interpreter each
    time (wall time including its start and imports, best of ``REPEATS`` after one run that
-   leaves the bytecode cache, as an installed package has it, written), and the DAF of the
-   automatic solver choice against the reference solver's, in this process.
+   leaves the bytecode cache, as an installed package has it, written), and the DAF and time
+   of the automatic solver choice against the reference solver's, in this process.
 3. ``vbigen study paper`` (the full grid, into a temporary directory): wall time, runs,
    scenario-steps and the worker time per scenario-step (running phase × workers /
    scenario-steps).
@@ -43,11 +43,20 @@ def one_crossing() -> None:
         walls.append(time.perf_counter() - start)
     walls = walls[1:]  # the first writes the bytecode cache
     chosen = as_case(files("vbigen.runtime").joinpath("default_case.toml"))
-    automatic, reference = simulate(chosen), simulate(chosen.with_method("reference"))
+    (automatic, automatic_s), (reference, reference_s) = (
+        timed(chosen), timed(chosen.with_method("reference")))
     print(f"\nvbigen simulate (default case, {automatic.steps} steps): wall "
           f"{min(walls):.2f} s best of {REPEATS} ({', '.join(f'{w:.2f}' for w in walls)}), "
           f"solver {automatic.solver}; DAF {automatic.daf:.10f} against the reference's "
-          f"{reference.daf:.10f}: {automatic.daf / reference.daf - 1:+.2e} relative")
+          f"{reference.daf:.10f}: {automatic.daf / reference.daf - 1:+.2e} relative; in this "
+          f"process {automatic_s:.2f} s against the reference solver's {reference_s:.2f} s")
+
+
+def timed(case):
+    """``simulate(case)`` and its wall time (s)."""
+    start = time.perf_counter()
+    result = simulate(case)
+    return result, time.perf_counter() - start
 
 
 def study(workers: int) -> None:

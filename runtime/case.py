@@ -100,16 +100,16 @@ class Case:
 
     def with_event(self, event: Event) -> Case:
         """The case for another event (speeds, positions), its time grid by the same rule."""
-        return dataclasses.replace(self, event=event, **dict(zip(
-            ("dt_s", "dt_rule", "times_s"),
-            time_grid(self.beam, event, self.scheme, self.uplift, self.solver, self.method,
-                      self.modes), strict=True)))
+        return self._regridded(event, self.method, self.modes)
 
     def with_method(self, method: str) -> Case:
-        """The same case on another solver (its budget counted again)."""
-        return dataclasses.replace(self, method=method, modes=None, **dict(zip(
+        """The same case on another solver with every mode (its budget counted again)."""
+        return self._regridded(self.event, method, None)
+
+    def _regridded(self, event: Event, method: str, modes: int | None) -> Case:
+        return dataclasses.replace(self, event=event, method=method, modes=modes, **dict(zip(
             ("dt_s", "dt_rule", "times_s"),
-            time_grid(self.beam, self.event, self.scheme, self.uplift, self.solver, method),
+            time_grid(self.beam, event, self.scheme, self.uplift, self.solver, method, modes),
             strict=True)))
 
     @property

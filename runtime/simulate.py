@@ -40,18 +40,18 @@ def simulate(case: Case | dict | str | Path, *, keep_history: bool = False,
     case = as_case(case)
     if keep_history and case.method_chosen and case.method == "batched":
         case = case.with_method("reference")
-    # SciPy factorises for the reference and Newton solvers and on beams other than the
-    # simple span
-    with one_blas_thread(uses_scipy=case.method != "batched" or not case.beam.is_simple):
-        return dataclasses.replace(_simulate(case, keep_history, progress),
-                                   warnings=case.warnings)
-
-
-def _simulate(case: Case, keep_history: bool, progress) -> Result:
-    if case.method == "batched":
+    if case.method == "batched":  # a batch of one, which keeps BLAS on one thread itself
         from .batched import simulate_batch
 
-        return simulate_batch([case], progress=progress)[0]
+        result = simulate_batch([case], progress=progress)[0]
+    else:
+        with one_blas_thread(uses_scipy=True):  # both factorise with SciPy
+            result = _one_case(case, keep_history, progress)
+    return dataclasses.replace(result, warnings=case.warnings)
+
+
+def _one_case(case: Case, keep_history: bool, progress) -> Result:
+    """The reference or Newton solver's run of one case."""
     system = CoupledSystem(case.beam, case.event, case.scheme, case.dt_s, case.uplift)
     if case.method == "newton":
         from .newton import simulate_newton

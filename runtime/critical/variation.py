@@ -76,9 +76,7 @@ def exact_case(case: Case) -> Case:
     """The case on the batched runtime with every mode (``solver.method = "batched"``, ``modes``
     None), which is the reference solver's discrete model; the case itself where that runtime
     does not take its stencils."""
-    if fastest_method(case.beam) != "batched":
-        return case
-    return dataclasses.replace(case, method="batched", modes=None)
+    return case.with_method("batched") if fastest_method(case.beam) == "batched" else case
 
 
 def runs(case: Case, task: tuple[tuple[Varied, ...], list]) -> list[Result]:

@@ -1,4 +1,5 @@
-"""The batched solver's cost per scenario-step, this checkout against another.
+"""The batched solver's cost per scenario-step, this checkout against another, and the
+compiled step (Numba) against NumPy's.
 
     python bench/step_cost.py [--old CHECKOUT] [--repeats N]
 
@@ -9,7 +10,9 @@ timed in a fresh subprocess (CPU time of ``simulate_batch`` after a warm-up run 
 scenario; without mid-span histories for the study's, as its chunks run), this checkout and
 ``--old`` (a source checkout, e.g. ``git worktree add /tmp/old main``) alternately, and the
 table gives the best of ``--repeats`` per scenario-step, the default case's whole time and the
-ratio old/new.
+ratio old/new. Where Numba is installed, this checkout's batches also run with the compiled
+step (``backend`` "numba", its compilation cached by a first run), and a second table gives
+its cost against the NumPy step's, in the same rounds.
 """
 
 from __future__ import annotations
@@ -52,23 +55,25 @@ def default_cases() -> list:
     return [case_from_dict(case)]
 
 
-def measure(which: str) -> dict:
+def measure(which: str, backend: str) -> dict:
     """CPU time of one ``simulate_batch`` of a batch (s) and its scenario-steps."""
     from vbigen.runtime.batched import simulate_batch
 
     cases, midspan = (study_cases(), False) if which == "study" else (default_cases(), True)
-    simulate_batch(cases[:1])
+    options = {} if backend == "numpy" else {"backend": backend}  # older trees have NumPy's
+    simulate_batch(cases[:1], **options)
     start = time.process_time()
-    results = simulate_batch(cases, midspan=midspan)
+    results = simulate_batch(cases, midspan=midspan, **options)
     return {"seconds": time.process_time() - start, "B": len(cases),
             "scenario_steps": sum(result.steps for result in results)}
 
 
-def run(checkout: Path, which: str) -> dict:
+def run(checkout: Path, which: str, backend: str = "numpy") -> dict:
     """``measure`` in a subprocess on ``checkout``'s sources."""
     env = {**os.environ, "PYTHONPATH": str(checkout)}
-    out = subprocess.run([sys.executable, __file__, "--measure", which], env=env, check=True,
-                         capture_output=True, text=True, cwd=checkout).stdout
+    out = subprocess.run([sys.executable, __file__, "--measure", which, "--backend", backend],
+                         env=env, check=True, capture_output=True, text=True,
+                         cwd=checkout).stdout
     return json.loads(out.splitlines()[-1])
 
 
@@ -77,16 +82,23 @@ def main() -> None:
     parser.add_argument("--old", type=Path, default=None)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--measure", choices=BATCHES, help=argparse.SUPPRESS)
+    parser.add_argument("--backend", default="numpy", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.measure:
-        print(json.dumps(measure(args.measure)))
+        print(json.dumps(measure(args.measure, args.backend)))
         return
+    from vbigen.runtime.batched import compiled_backend
+
     trees = {"new": HERE, **({"old": args.old.resolve()} if args.old else {})}
+    runs = [(name, tree, "numpy") for name, tree in trees.items()]
+    if compiled_backend() == "numba":
+        runs.append(("compiled", HERE, "numba"))
+        run(HERE, "default", "numba")  # compiles, or loads the cache
     best: dict = {}
     for _ in range(args.repeats):
         for which in BATCHES:
-            for name, tree in trees.items():  # alternately, so that both see the same machine
-                m = run(tree, which)
+            for name, tree, backend in runs:  # alternately: all see the same machine
+                m = run(tree, which, backend)
                 key = (which, name)
                 if key not in best or m["seconds"] < best[key]["seconds"]:
                     best[key] = m
@@ -106,6 +118,20 @@ def main() -> None:
         ratio = f"{old['seconds'] / new['seconds']:>8.2f}" if old else ""
         print(f"{which:>8} {new['B']:>4} {steps:>15} {per_step(old)} {per_step(new)} "
               f"{whole(old)} {whole(new)} {ratio}")
+    if ("study", "compiled") not in best:
+        print("\nNumba is not installed: no compiled step to compare (pip install .[fast])")
+        return
+    print(f"\n{'batch':>8} {'NumPy (µs)':>11} {'Numba (µs)':>11} {'NumPy (s)':>10} "
+          f"{'Numba (s)':>10} {'NumPy/Numba':>12}")
+    for which in BATCHES:
+        numpy_, numba_ = best[(which, "new")], best[(which, "compiled")]
+
+        def cost(m):
+            return m["seconds"] / m["scenario_steps"] * 1e6
+
+        print(f"{which:>8} {cost(numpy_):>11.2f} {cost(numba_):>11.2f} "
+              f"{numpy_['seconds']:>10.3f} {numba_['seconds']:>10.3f} "
+              f"{numpy_['seconds'] / numba_['seconds']:>12.2f}")
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ This module prepares the inputs, asks the deck and the roads where the axles are
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 from dataclasses import dataclass, fields, replace
 from functools import partial
@@ -263,25 +264,54 @@ class _Roads:
         return r, r_slope
 
 
-def simulate_batch(cases: list[Case], *, midspan: bool = True, progress=None) -> list[Result]:
+BACKENDS = ("numpy", "numba")
+"""How the batched step runs: NumPy calls over the batch, or the same step compiled with
+Numba (``batched_kernel``), scenario by scenario, where Numba is installed."""
+
+
+def compiled_backend() -> str:
+    """The fastest backend this machine has: "numba" where Numba is installed, else "numpy"
+    (Numba is not imported here)."""
+    return "numba" if importlib.util.find_spec("numba") is not None else "numpy"
+
+
+def check_backend(backend: str) -> None:
+    """Refuse a backend that is not one of BACKENDS, or Numba where it is not installed."""
+    if backend not in BACKENDS:
+        raise InputError("backend", backend, f"one of {', '.join(BACKENDS)}")
+    if backend == "numba" and compiled_backend() != "numba":
+        raise InputError("backend", backend, "'numpy' on a machine without Numba (install "
+                         "vbigen[fast] for the compiled step)")
+
+
+def simulate_batch(cases: list[Case], *, midspan: bool = True, progress=None,
+                   backend: str = "numpy") -> list[Result]:
     """Run many cases of one structure together; results in the order of ``cases``.
 
     ``midspan``: keep the mid-span histories (``Result.midspan``); ``progress``, if given, is
-    called with the number of time steps the batch advanced since its last call. BLAS runs on
-    one thread (``blas``); SciPy is needed for the modes of a beam other than the simple span.
+    called with the number of time steps the batch advanced since its last call; ``backend``
+    one of BACKENDS (their results agree within rounding; each scenario's do not depend on
+    its batch). BLAS runs on one thread (``blas``); SciPy is needed for the modes of a beam
+    other than the simple span.
     """
+    check_backend(backend)
     if not cases:
         return []
     with one_blas_thread(uses_scipy=not cases[0].beam.is_simple):
-        return _simulate_batch(cases, midspan, progress)
+        return _simulate_batch(cases, midspan, progress, backend)
 
 
-def _prepared(stepper, prepared, rows, scheme, h, dt, dx, st: _Stack):
+def _prepared(stepper, prepared, rows, scheme, h, dt, dx, st: _Stack, backend: str):
     """The step's constants with those of scenarios ``rows`` made for their new step lengths
-    h = θΔt, Δt (the others kept); dx the element (m)."""
+    h = θΔt, Δt (the others kept), packed for the compiled step where ``backend`` is it; dx
+    the element (m)."""
     new = stepper.prepare(scheme, h[rows], dt[rows], dx, st.mu[rows], st.c[rows], st.k[rows],
                           st.kt[rows], st.ct[rows], _take(st.vehicles, rows), st.P0[rows],
                           st.rates)
+    if backend == "numba":
+        from .batched_kernel import pack
+
+        new = pack(stepper, new)
     if prepared is None:
         return new
     _put(prepared, rows, new)
@@ -310,7 +340,8 @@ def _chunk_stop(dts: np.ndarray, first: int, steps: int) -> int:
     return first + (int(np.argmax(differs)) if differs.any() else window.shape[1])
 
 
-def _simulate_batch(cases: list[Case], midspan: bool, progress) -> list[Result]:
+def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
+                    ) -> list[Result]:
     _check_structure(cases)
     systems = [CoupledSystem(c.beam, c.event, c.scheme, c.dt_s, c.uplift) for c in cases]
     scheme, beam = cases[0].scheme, cases[0].beam
@@ -375,37 +406,39 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress) -> list[Result]:
         if len(changed):  # new step lengths: their scenarios' constants
             dt = dts[:, first - 1:first]
             prepared = _prepared(stepper, prepared, changed, scheme, scheme.theta * dt, dt,
-                                 beam.dx_m, cur)
+                                 beam.dx_m, cur, backend)
         chunk = range(first, _chunk_stop(dts, first, steps))
-        starts = cur.times[:, first - 1:chunk.stop - 1]
+        ahead_t = cur.times[:, first - 1:chunk.stop - 1] + scheme.theta * dt  # t_{n+θ}
         # at t_{n+θ} and at the grid's t_{n+1}, in one call
-        both, both_x = kinematics(np.concatenate([starts + scheme.theta * dt,
-                                                  cur.times[:, first:chunk.stop]], axis=1
-                                                 ).T[..., None])
+        both, both_x = kinematics(np.concatenate([ahead_t, cur.times[:, first:chunk.stop]],
+                                                 axis=1).T[..., None])
         n = len(chunk)
         ahead, ends, ahead_x = at(both, slice(None, n)), at(both, slice(n, None)), both_x[:n]
         rounds = batched_step.fixed_point_rounds(
             prepared, ahead, None if st.masses is None else (st.masses, cur.mass, travel))
-        beams = np.empty((n, *state[0].shape))
-        slots = [np.empty((n, *slot.shape)) for slot in state[1]]
-        kept_iterations = np.empty((n, len(alive)), int)
-        for j, step in enumerate(chunk):
-            contacts = partial(contact_set, state, ends, j - 1, forces if j == 0 else None)
-            state, forces, iterations = stepper.step(prepared, state, at(ahead, j), cur.P0,
-                                                     cur.kt, cur.ct, beam.dx_m, cur.uplift,
-                                                     contacts, at(rounds, j), cur.mass, travel)
-            if iterations.max() > batched_step.MAX_ACTIVE_SET_ITERATIONS:
-                b = int(np.argmax(iterations))
-                axle = int(np.argmax(forces[b] <= 0))
-                t = cur.times[b, step - 1] + scheme.theta * dt[b, 0]  # of scenario alive[b]
-                raise ConvergenceError(
-                    f"the contact set did not settle at t = {t:.6g} s in scenario {alive[b] + 1}"
-                    f" ({describe_axle(systems[alive[b]], axle)}, x = "
-                    f"{ahead_x[j, b, axle]:.4g} m): it kept changing after "
-                    f"{batched_step.MAX_ACTIVE_SET_ITERATIONS} iterations")
-            beams[j], kept_iterations[j] = state[0], iterations
-            for kept, slot in zip(slots, state[1], strict=True):
-                kept[j] = slot
+        if backend == "numba":
+            from .batched_kernel import advance
+
+            beams, slots, ahead_forces, kept_iterations = advance(
+                stepper, prepared, state, ahead, ends, forces, rounds, cur.P0, cur.kt, cur.ct,
+                beam.dx_m, cur.uplift, cur.vehicles, cur.mass, travel)
+            for j in range(n):
+                _settled(kept_iterations[j], ahead_forces[j], ahead_x[j], ahead_t[:, j], alive,
+                         systems)
+            state = (beams[-1], [slot[-1] for slot in slots])
+        else:
+            beams = np.empty((n, *state[0].shape))
+            slots = [np.empty((n, *slot.shape)) for slot in state[1]]
+            kept_iterations = np.empty((n, len(alive)), int)
+            for j in range(n):
+                contacts = partial(contact_set, state, ends, j - 1, forces if j == 0 else None)
+                state, forces, iterations = stepper.step(
+                    prepared, state, at(ahead, j), cur.P0, cur.kt, cur.ct, beam.dx_m,
+                    cur.uplift, contacts, at(rounds, j), cur.mass, travel)
+                _settled(iterations, forces, ahead_x[j], ahead_t[:, j], alive, systems)
+                beams[j], kept_iterations[j] = state[0], iterations
+                for kept, slot in zip(slots, state[1], strict=True):
+                    kept[j] = slot
         kept_forces = forces_now((beams, slots), ends)  # at the grid's t_{n+1}, all at once
         forces = kept_forces[-1]
         record(first, beams, kept_forces, ends[0], kept_iterations)
@@ -414,6 +447,19 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress) -> list[Result]:
             progress(len(chunk))
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
+
+
+def _settled(iterations, forces, x, t, alive, systems) -> None:
+    """Refuse the run where a scenario's contact set did not settle in a step: ``iterations``,
+    the forces, the axles' positions x and the times t (s) of the step's t_{n+θ} of the running
+    scenarios ``alive``."""
+    if iterations.max() > batched_step.MAX_ACTIVE_SET_ITERATIONS:
+        b = int(np.argmax(iterations))
+        axle = int(np.argmax(forces[b] <= 0))
+        raise ConvergenceError(
+            f"the contact set did not settle at t = {t[b]:.6g} s in scenario {alive[b] + 1} "
+            f"({describe_axle(systems[alive[b]], axle)}, x = {x[b, axle]:.4g} m): it kept "
+            f"changing after {batched_step.MAX_ACTIVE_SET_ITERATIONS} iterations")
 
 
 def _row_maximum(field: np.ndarray):

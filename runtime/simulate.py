@@ -76,15 +76,21 @@ def structure_key(case: Case) -> tuple:
 
 
 def simulate_many(cases: list[Case | dict | str | Path], *, batch_size: int = 128,
-                  midspan: bool = True) -> list[Result]:
+                  midspan: bool = True, backend: str | None = None) -> list[Result]:
     """Run many cases, each by its own ``solver.method``; results in the order given.
 
     Batched cases are grouped by structure, then sorted by their number of time steps and cut
     into batches of at most ``batch_size``, so that a batch does not keep stepping scenarios
     that have long finished while one slow crossing goes on; the others run one at a time.
-    ``midspan``: keep the mid-span histories of the batched ones.
+    ``midspan``: keep the mid-span histories of the batched ones; ``backend``: their step's
+    (``batched.BACKENDS``), by default the compiled one where Numba is installed
+    (``batched.compiled_backend``). One crossing (``simulate``) keeps the NumPy step, as
+    Numba's import costs more than it saves there.
     """
-    from .batched import simulate_batch
+    from .batched import check_backend, compiled_backend, simulate_batch
+
+    backend = compiled_backend() if backend is None else backend
+    check_backend(backend)
 
     if not isinstance(cases, (list, tuple)):
         raise InputError("cases", cases, "a list of cases (paths, dicts or Case objects)")
@@ -101,7 +107,8 @@ def simulate_many(cases: list[Case | dict | str | Path], *, batch_size: int = 12
         for start in range(0, len(members), batch_size):
             batch = members[start:start + batch_size]
             for i, result in zip(batch, simulate_batch([cases[i] for i in batch],
-                                                       midspan=midspan), strict=True):
+                                                       midspan=midspan, backend=backend),
+                                 strict=True):
                 results[i] = dataclasses.replace(result, warnings=cases[i].warnings)
     return results
 

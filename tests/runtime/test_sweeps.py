@@ -21,7 +21,7 @@ import pytest
 from processes import kill_group, start, wait_for_chunks
 from vbigen.modelgen.errors import InputError
 from vbigen.runtime.cli import main
-from vbigen.runtime.simulate import simulate
+from vbigen.runtime.simulate import simulate, simulate_many
 from vbigen.runtime.sweeps import executors
 from vbigen.runtime.sweeps.engine import run_plan
 from vbigen.runtime.sweeps.outdir import OutputFolder
@@ -75,8 +75,10 @@ def test_grid_rows_equal_simulate_of_their_case(grid):
     assert len(table) == 6 and [r["run_id"] for r in table] == [k for k, _ in plan.entries]
     assert {(r["bridge.preset"], r["vehicles[1].speed"]) for r in table} == {
         (p, v) for p in ("paper-15", "paper-25") for v in (10.0, 20.0, 30.0)}
-    for row in table:
-        result = simulate(plan.runs[row["run_id"]].case)
+    for row in table:  # bit for bit the library's run (its backend the sweep's) ...
+        (result,) = simulate_many([plan.runs[row["run_id"]].case])
+        alone = simulate(plan.runs[row["run_id"]].case)  # ... and one crossing's, NumPy's
+        assert math.isclose(alone.daf, result.daf, rel_tol=1e-12) and alone.cop == result.cop
         assert row["daf"] == result.daf and row["cop"] == result.cop
         assert row["max_moment_n_m"] == result.max_moment_n_m and row["steps"] == result.steps
         assert row["max_deflection_m"] == result.max_deflection_m

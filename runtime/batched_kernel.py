@@ -1,0 +1,327 @@
+"""The batched step (``batched_step.BatchStep.step``) compiled with Numba: the same arithmetic,
+scenario by scenario and step by step over a chunk of steps in one call, so that no NumPy call
+is paid per tiny matrix. Optional: it runs where Numba is installed (``available``), and the
+NumPy step stays the reference it is tested against (equal within rounding).
+
+Per scenario and step, as ``BatchStep.step``: the free steps of the modes and the vehicle slots
+(s' = Φ s), the tyre forces at t_{n+θ} by the fixed point preconditioned with the vehicles'
+exact part or, where it may not be used or a tyre that may lift off pulls, by the exact primal
+active set from the contact set at t_n; then s' += Γ f. The vehicle slots are packed side by
+side (``pack``): each slot's matrices in the top-left corner of arrays of the largest slot's
+size. Forces in N, displacements in m, SI units.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from . import batched_step
+
+compiled = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+"""IEEE arithmetic as NumPy's (no fastmath), cached on disk after the first compilation."""
+
+
+def pack(stepper, prepared: dict) -> dict:
+    """``prepared`` (``BatchStep.prepare``) with its per-slot matrices packed for the kernel:
+    "slots" becomes (main, wheel rates, transfer), each (B, slots, rows, columns) with slot s
+    in the corner of its own size (zeros elsewhere; wheel rates zeros without rates)."""
+    slots = prepared["slots"]
+    B = slots[0][0].shape[0]
+    S = len(stepper.slots)
+    d = max(dofs for dofs, _ in stepper.slots)
+    A = max(axles for _, axles in stepper.slots)
+    main, rates, transfer = (np.zeros((B, S, A + 3 * d, 3 * d)), np.zeros((B, S, A, 3 * d)),
+                             np.zeros((B, S, 3 * d, A)))
+    for s, ((dofs, axles), (m, r, t)) in enumerate(zip(stepper.slots, slots, strict=True)):
+        main[:, s, :axles + 3 * dofs, :3 * dofs] = m
+        if r is not None:
+            rates[:, s, :axles, :3 * dofs] = r
+        transfer[:, s, :3 * dofs, :axles] = t
+    return {**prepared, "slots": (main, rates, transfer)}
+
+
+def _packed_wheels(stepper, vehicles) -> np.ndarray:
+    """Each slot's wheel map W (B, axles, DOFs), packed as ``pack``'s: (B, slots, A, d)."""
+    B = vehicles[0][3].shape[0]
+    d = max(dofs for dofs, _ in stepper.slots)
+    A = max(axles for _, axles in stepper.slots)
+    out = np.zeros((B, len(stepper.slots), A, d))
+    for s, ((dofs, axles), (*_, W)) in enumerate(zip(stepper.slots, vehicles, strict=True)):
+        out[:, s, :axles, :dofs] = W
+    return out
+
+
+def _kinematics(kinematics, n: int, B: int, A: int, J: int) -> tuple:
+    """(ψ, ψ', v, r, r', κ) with zeros for the parts that are None (the kernel's flags say
+    which are read), each with its chunk's step axis first."""
+    psi, dpsi, v, r, r_slope, kappa = kinematics
+    empty = np.zeros((n, B, A, J))
+    flat = np.zeros((n, B, A))
+    return (psi, empty if dpsi is None else dpsi, flat if v is None else v, r,
+            flat if r_slope is None else r_slope, empty if kappa is None else kappa)
+
+
+def advance(stepper, prepared, state, ahead, ends, known, rounds, P0, kt, ct, dx, uplift,
+            vehicles, mass=None, accel=None):
+    """The chunk's steps of ``BatchStep.step``, each as that one: ``ahead`` and ``ends`` the
+    axles' kinematics at t_{n+θ} and at the grid's t_{n+1} of every step of the chunk (its
+    steps first), ``known`` the forces at the chunk's first t_n, ``rounds`` the fixed point's
+    (rounds, mask) of every step; ``prepared`` packed (``pack``), the rest as
+    ``BatchStep.step``. Returns the states after each step, (n, B, 3, J) and per slot
+    (n, B, 3d), the forces at t_{n+θ} (n, B, A) and the iterations (n, B)."""
+    beam, slots = state
+    n, (B, _, J) = len(rounds[0]), beam.shape
+    A = stepper.n_axles
+    dofs = np.array([dofs for dofs, _ in stepper.slots], np.int64)
+    starts = np.array([part.start for part in stepper.axles], np.int64)
+    widths = np.array([axles for _, axles in stepper.slots], np.int64)
+    packed = np.zeros((B, len(slots), 3 * int(dofs.max())))
+    for s, slot in enumerate(slots):
+        packed[:, s, :slot.shape[1]] = slot
+    masses = stepper.masses
+    convective = np.zeros(A, np.bool_) if masses is None else masses.convective
+    flags = np.array([ahead[1] is not None, masses is not None, bool(convective.any())])
+    operator, gamma = prepared["beam"]
+    main, rates, transfer = prepared["slots"]
+    beams = np.empty((n, B, 3, J))
+    states = np.empty((n, *packed.shape))
+    forces = np.empty((n, B, A))
+    iterations = np.empty((n, B), np.int64)
+    inputs = (beam, packed, operator, gamma, main, rates, transfer,
+              _packed_wheels(stepper, vehicles), dofs, starts, widths, prepared["rhs"],
+              prepared["inverse"], prepared["flexibility"], prepared["scaled"], prepared["a"],
+              prepared["b"], prepared["bh2"][:, 0], prepared["gh"][:, 0], P0, kt, ct,
+              float(dx), uplift, np.zeros((B, A)) if mass is None else mass,
+              np.zeros((B, A)) if accel is None else accel, convective, flags,
+              _kinematics(ahead, n, B, A, J), _kinematics(ends, n, B, A, J), known,
+              rounds[0].astype(np.int64), rounds[1], batched_step.MAX_ACTIVE_SET_ITERATIONS)
+    _chunk(*_contiguous(inputs), beams, states, forces, iterations)
+    return (beams, [states[..., s, :3 * d] for s, d in enumerate(dofs)], forces,
+            iterations)
+
+
+
+def _contiguous(inputs):
+    """The kernel's inputs with every array C-contiguous (one compiled signature)."""
+    return tuple(_contiguous(x) if isinstance(x, tuple) else
+                 np.ascontiguousarray(x) if isinstance(x, np.ndarray) else x for x in inputs)
+
+
+@compiled
+def _solve(matrix, rhs):
+    """x of matrix x = rhs, by Gaussian elimination with partial pivoting (as LAPACK's)."""
+    n = len(rhs)
+    m, x = matrix.copy(), rhs.copy()
+    for col in range(n):
+        pivot = col
+        for row in range(col + 1, n):
+            if abs(m[row, col]) > abs(m[pivot, col]):
+                pivot = row
+        if pivot != col:
+            for k in range(n):
+                m[col, k], m[pivot, k] = m[pivot, k], m[col, k]
+            x[col], x[pivot] = x[pivot], x[col]
+        for row in range(col + 1, n):
+            factor = m[row, col] / m[col, col]
+            for k in range(col + 1, n):
+                m[row, k] -= factor * m[col, k]
+            x[row] -= factor * x[col]
+    for col in range(n - 1, -1, -1):
+        total = x[col]
+        for k in range(col + 1, n):
+            total -= m[col, k] * x[k]
+        x[col] = total / m[col, col]
+    return x
+
+
+@compiled
+def _dot(row, vector):
+    """Σ_k row_k vector_k."""
+    total = 0.0
+    for k in range(len(vector)):
+        total += row[k] * vector[k]
+    return total
+
+
+@compiled
+def _mass_acceleration(psi, dpsi, kappa, v, accel, q, q_rate, q_acc, convective, has_convective):
+    """a of the axle's moving mass (``batched_step.Masses.acceleration``): ψ·q̈, plus
+    2vψ'·q̇ + v²κ·q + v̇ψ'·q where ``convective``."""
+    a = _dot(psi, q_acc)
+    if has_convective and convective:
+        a += 2 * v * _dot(dpsi, q_rate) + v * v * _dot(kappa, q) + accel * _dot(dpsi, q)
+    return a
+
+
+@compiled
+def _chunk(beam, slots, operator, gamma, main, rates, transfer, wheels, dofs, starts, widths,
+           rhs0, inverse, flexibility, scaled, a, b, bh2, gh, P0, kt, ct, dx, uplift, mass,
+           accel, convective, flags, ahead, ends, known, rounds, iterative, max_iterations,
+           beams_out, slots_out, forces_out, iterations_out):
+    """``advance``'s steps, scenario by scenario: into the four outputs."""
+    has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
+    n, B, J, A, S = rounds.shape[0], beam.shape[0], beam.shape[2], P0.shape[1], len(dofs)
+    rows = operator.shape[1] - 3                  # the modes' predicted rows
+    slot_of, within = np.empty(A, np.int64), np.empty(A, np.int64)
+    for s in range(S):
+        for w in range(widths[s]):
+            slot_of[starts[s] + w], within[starts[s] + w] = s, w
+    q, free = np.empty((3, J)), np.empty((rows + 3, J))
+    u, moved = np.empty(slots.shape[1:]), np.empty((S, main.shape[2]))
+    rhs, forces, deck, trial = np.empty(A), np.empty(A), np.empty(A), np.empty(A)
+    c0, c1, c2, modal = np.empty(A), np.empty(A), np.empty(A), np.empty(J)
+    for i in range(B):
+        q[:], u[:] = beam[i], slots[i]
+        for j in range(n):
+            psi, dpsi, v, r, r_slope, kappa = (ahead[0][j, i], ahead[1][j, i], ahead[2][j, i],
+                                               ahead[3][j, i], ahead[4][j, i], ahead[5][j, i])
+            # the free steps of the modes and the slots (f = 0)
+            for k in range(rows + 3):
+                for m in range(J):
+                    free[k, m] = (operator[i, k, 0, m] * q[0, m] + operator[i, k, 1, m] * q[1, m]
+                                  + operator[i, k, 2, m] * q[2, m])
+            for s in range(S):
+                for k in range(widths[s] + 3 * dofs[s]):
+                    moved[s, k] = _dot(main[i, s, k, :3 * dofs[s]], u[s, :3 * dofs[s]])
+            # the contact system's right-hand side under F = P0 (eq 15)
+            for x in range(A):
+                s, w = slot_of[x], within[x]
+                value = rhs0[i, x] + kt[i, x] * (r[x] + _dot(psi[x], free[0]) - moved[s, w])
+                if has_rates:
+                    wheel_rate = _dot(rates[i, s, w, :3 * dofs[s]], u[s, :3 * dofs[s]])
+                    value += ct[i, x] * (v[x] * (r_slope[x] + _dot(dpsi[x], free[0]))
+                                         + _dot(psi[x], free[1]) - wheel_rate)
+                if has_masses:
+                    value += mass[i, x] * _mass_acceleration(
+                        psi[x], dpsi[x], kappa[x], v[x], accel[i, x], free[0], free[1],
+                        free[2], convective[x], has_convective)
+                rhs[x] = value
+                # the deck's part's coefficients (batched_step._deck_coefficients)
+                c0[x], c1[x], c2[x] = a[i, x], b[i, x] * v[x] if has_rates else 0.0, 0.0
+                if has_masses:
+                    c0[x] = a[i, x] + mass[i, x]
+                    if has_convective and convective[x]:
+                        c1[x] += mass[i, x] * (2 * gh[i] * v[x] + bh2[i] * accel[i, x])
+                        c2[x] = mass[i, x] * bh2[i] * v[x] * v[x]
+            # the fixed point F ← V⁻¹ (rhs − D F) from F = V⁻¹ rhs
+            for x in range(A):
+                forces[x] = _dot(inverse[i, x], rhs)
+            for _ in range(rounds[j, i]):
+                for m in range(J):
+                    modal[m] = _dot(psi[:, m], forces) / scaled[i, m]
+                for x in range(A):
+                    value = c0[x] * _dot(psi[x], modal)
+                    if has_rates:
+                        value += c1[x] * _dot(dpsi[x], modal)
+                    if has_convective:
+                        value += c2[x] * _dot(kappa[x], modal)
+                    deck[x] = rhs[x] - value
+                for x in range(A):
+                    trial[x] = _dot(inverse[i, x], deck)
+                forces[:] = trial
+            iterations = 1
+            exact = not iterative[j, i]
+            for x in range(A):
+                exact = exact or (uplift[i, x] and forces[x] <= 0)
+            if exact:
+                iterations = _active_set(i, j, psi, dpsi, kappa, q, u, ends, known, scaled,
+                                         flexibility, a, c0, c1, c2, rhs, P0, kt, ct, mass,
+                                         accel, uplift, wheels, dofs, slot_of, within,
+                                         convective, flags, max_iterations, forces)
+            # to t_{n+1} (eqs 22–24)
+            for m in range(J):
+                load = _dot(psi[:, m], forces) / dx
+                for k in range(3):
+                    q[k, m] = free[rows + k, m] + gamma[i, k, m] * load
+            for s in range(S):
+                for k in range(3 * dofs[s]):
+                    total = moved[s, widths[s] + k]
+                    for w in range(widths[s]):
+                        total += transfer[i, s, k, w] * (forces[starts[s] + w]
+                                                         - P0[i, starts[s] + w])
+                    u[s, k] = total
+            beams_out[j, i], slots_out[j, i] = q, u
+            forces_out[j, i], iterations_out[j, i] = forces, iterations
+
+
+@compiled
+def _active_set(i, j, psi, dpsi, kappa, q, u, ends, known, scaled, flexibility, a, c0, c1, c2,
+                rhs, P0, kt, ct, mass, accel, uplift, wheels, dofs, slot_of, within,
+                convective, flags, max_iterations, forces):
+    """``batched_step.active_set`` for scenario i at step j of the chunk, from the contact
+    set at t_n (the known forces at the chunk's first step, else the state's): the forces
+    into ``forces``; returns the iterations."""
+    has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
+    A, J = len(rhs), len(scaled[i])
+    active = np.empty(A, np.bool_)
+    if j == 0:
+        for x in range(A):
+            active[x] = known[i, x] > 0
+    else:  # the axle forces at t_n (BatchStep.axle_forces) from the grid's kinematics
+        e_psi, e_dpsi, e_v, e_r, e_slope, e_kappa = (ends[0][j - 1, i], ends[1][j - 1, i],
+                                                     ends[2][j - 1, i], ends[3][j - 1, i],
+                                                     ends[4][j - 1, i], ends[5][j - 1, i])
+        for x in range(A):
+            s, w, d = slot_of[x], within[x], dofs[slot_of[x]]
+            force = P0[i, x] + kt[i, x] * (e_r[x] + _dot(e_psi[x], q[0])
+                                           - _dot(wheels[i, s, w, :d], u[s, :d]))
+            if has_rates:
+                force += ct[i, x] * (e_v[x] * (e_slope[x] + _dot(e_dpsi[x], q[0]))
+                                     + _dot(e_psi[x], q[1])
+                                     - _dot(wheels[i, s, w, :d], u[s, d:2 * d]))
+            if has_masses:
+                force += mass[i, x] * _mass_acceleration(
+                    e_psi[x], e_dpsi[x], e_kappa[x], e_v[x], accel[i, x], q[0], q[1], q[2],
+                    convective[x], has_convective)
+            if uplift[i, x]:
+                force = max(force, 0.0)
+            active[x] = force > 0
+    for x in range(A):
+        active[x] = active[x] or not uplift[i, x]
+    # the contact system's matrix Z (batched_step.contact_forces)
+    spread = np.empty((J, A))
+    for m in range(J):
+        for x in range(A):
+            spread[m, x] = psi[x, m] / scaled[i, m]
+    response = np.empty((A, A))
+    for x in range(A):
+        for k in range(A):
+            deck_part = _dot(psi[x], spread[:, k])
+            if has_masses:
+                value = c0[x] * deck_part + a[i, x] * flexibility[i, x, k]
+            else:
+                value = a[i, x] * (deck_part + flexibility[i, x, k])
+            if has_rates:
+                value += c1[x] * _dot(dpsi[x], spread[:, k])
+            if has_convective:
+                value += c2[x] * _dot(kappa[x], spread[:, k])
+            response[x, k] = value
+    lifts = False
+    for x in range(A):
+        lifts = lifts or uplift[i, x]
+    matrix, right = np.empty((A, A)), np.empty(A)
+    iterations = 0
+    while True:
+        for x in range(A):
+            for k in range(A):
+                unit = 1.0 if x == k else 0.0
+                matrix[x, k] = unit + response[x, k] if active[x] else unit
+            right[x] = rhs[x] if active[x] else 0.0
+        forces[:] = _solve(matrix, right)
+        iterations += 1
+        if not lifts:
+            return iterations
+        settled = True
+        for x in range(A):
+            if uplift[i, x]:
+                if active[x]:
+                    new = forces[x] > 0
+                else:
+                    new = rhs[x] - _dot(response[x], forces) > 0
+            else:
+                new = True
+            settled = settled and new == active[x]
+            active[x] = new
+        if settled or iterations > max_iterations:
+            return iterations

@@ -1,0 +1,119 @@
+"""The compiled batched step (``batched_kernel``, Numba) against the NumPy step it compiles.
+
+Both run the same arithmetic in another order (the kernel sums scenario by scenario, and its
+sums may be reassociated and fused), so they differ by rounding: a few ulps per operation,
+carried forward without growth by the stable schemes. AGREEMENT bounds that, relative to the
+scale of each kind of number (its unit) in the run; a modelling difference (a term left out,
+a wrong index) moves results by far more. Each scenario's arithmetic is its own in both, so
+a scenario's results do not depend on its batch, bit for bit, in each backend.
+"""
+
+import importlib.util
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from profiles import examples
+from test_batched import assert_same_results, batches
+from vbigen.modelgen.errors import InputError
+from vbigen.runtime import batched as batched_module
+from vbigen.runtime import batched_step
+from vbigen.runtime.batched import simulate_batch
+from vbigen.runtime.case import case_from_dict
+from vbigen.runtime.reference import ConvergenceError
+from vbigen.runtime.results import SPAN_UNITS, SUPPORT_UNITS, UNITS
+
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
+                                reason="Numba is not installed (vbigen[fast])")
+
+AGREEMENT = 1e-12
+"""The issue's bound for a compiled backend: far above the rounding of a few thousand steps
+(about 1e-15 of a field's scale), far below any modelling difference."""
+
+
+def numbers(summary: dict):
+    """(unit, value) of every number of a ``Result.summary``, the spans' and supports' too."""
+    for name, value in summary.items():
+        if name in ("spans", "supports"):
+            units = SPAN_UNITS if name == "spans" else SUPPORT_UNITS
+            for effect in value:
+                yield from ((units[k], v) for k, v in effect.items() if k in units)
+        elif name == "lost_contact":
+            for loss in value:
+                yield from ((UNITS.get(k, "1"), v) for k, v in loss.items())
+        elif name in UNITS:
+            yield from ((UNITS[name], v) for v in (value if isinstance(value, list)
+                                                   else [value]))
+
+
+def assert_agree(ours, theirs):
+    """Every number of the two summaries within AGREEMENT of the largest of its unit in the
+    NumPy run (the axle forces' among them); the mid-span histories likewise."""
+    for a, b in zip(ours, theirs, strict=True):
+        mine, reference = list(numbers(a.summary())), list(numbers(b.summary()))
+        assert [u for u, _ in mine] == [u for u, _ in reference]
+        scale: dict = {}
+        for unit, value in reference:
+            if isinstance(value, float) and math.isfinite(value):
+                scale[unit] = max(scale.get(unit, 0.0), abs(value))
+        for (unit, x), (_, y) in zip(mine, reference, strict=True):
+            if isinstance(y, float) and math.isfinite(y):
+                assert abs(x - y) <= AGREEMENT * scale[unit], (unit, x, y)
+            else:
+                assert x == y
+        for key, history in b.midspan.items():
+            assert np.allclose(a.midspan[key], history, rtol=0,
+                               atol=AGREEMENT * np.abs(history).max())
+
+
+@settings(max_examples=examples(10), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(batches())
+def test_compiled_step_equals_the_numpy_step(batch):
+    assert_agree(simulate_batch(batch, backend="numba"), simulate_batch(batch))
+
+
+@settings(max_examples=examples(4), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(batches())
+def test_a_scenario_does_not_depend_on_its_batch_when_compiled(batch):
+    together = simulate_batch(batch, backend="numba")
+    for case, result in zip(batch, together, strict=True):
+        assert_same_results([result], simulate_batch([case], backend="numba"))
+
+
+@settings(max_examples=examples(3), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(batches())
+def test_compiled_chunks_are_the_step_by_step_solver(batch):
+    chunked = simulate_batch(batch, backend="numba")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(batched_module, "CHUNK_ROWS", 1)
+        assert_same_results(chunked, simulate_batch(batch, backend="numba"))
+
+
+def test_a_failed_step_is_reported_as_by_the_numpy_step(monkeypatch):
+    """The same refusal, at the same time, scenario and axle."""
+    monkeypatch.setattr(batched_step, "MAX_ACTIVE_SET_ITERATIONS", 1)
+    case = case_from_dict({"bridge": {"preset": "paper-15", "elements": 30},
+                           "road": {"profile": "sine", "amplitude": 0.03, "wavelength": 2.0},
+                           "vehicles": [{"model": "sprung-mass", "speed": 25.0, "x0": -10.0}],
+                           "solver": {"scheme": "newmark", "steps_per_crossing": 400}})
+    messages = []
+    for backend in ("numpy", "numba"):
+        with pytest.raises(ConvergenceError) as failure:
+            simulate_batch([case], backend=backend)
+        messages.append(str(failure.value))
+    assert messages[0] == messages[1]
+
+
+def test_backends_are_named_and_numba_is_refused_where_missing(monkeypatch):
+    case = case_from_dict({"bridge": {"preset": "paper-15", "elements": 20},
+                           "vehicles": [{"model": "sprung-mass", "speed": 20.0}],
+                           "solver": {"steps_per_crossing": 100}})
+    with pytest.raises(InputError) as error:
+        simulate_batch([case], backend="fortran")
+    assert error.value.field == "backend" and "numpy, numba" in str(error.value)
+    monkeypatch.setattr(batched_module.importlib.util, "find_spec", lambda name: None)
+    assert batched_module.compiled_backend() == "numpy"
+    with pytest.raises(InputError) as error:
+        simulate_batch([case], backend="numba")
+    assert "vbigen[fast]" in str(error.value)

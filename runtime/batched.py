@@ -419,7 +419,7 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
         if backend == "numba":
             from .batched_kernel import advance
 
-            beams, slots, ahead_forces, kept_iterations = advance(
+            beams, slots, kept_forces, ahead_forces, kept_iterations = advance(
                 stepper, prepared, state, ahead, ends, forces, rounds, cur.P0, cur.kt, cur.ct,
                 beam.dx_m, cur.uplift, cur.vehicles, cur.mass, travel)
             for j in range(n):
@@ -439,7 +439,7 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
                 beams[j], kept_iterations[j] = state[0], iterations
                 for kept, slot in zip(slots, state[1], strict=True):
                     kept[j] = slot
-        kept_forces = forces_now((beams, slots), ends)  # at the grid's t_{n+1}, all at once
+            kept_forces = forces_now((beams, slots), ends)  # at the grid's t_{n+1}, at once
         forces = kept_forces[-1]
         record(first, beams, kept_forces, ends[0], kept_iterations)
         first = chunk.stop

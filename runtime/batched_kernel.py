@@ -6,9 +6,9 @@ NumPy step stays the reference it is tested against (equal within rounding).
 Per scenario and step, as ``BatchStep.step``: the free steps of the modes and the vehicle slots
 (s' = Φ s), the tyre forces at t_{n+θ} by the fixed point preconditioned with the vehicles'
 exact part or, where it may not be used or a tyre that may lift off pulls, by the exact primal
-active set from the contact set at t_n; then s' += Γ f. The vehicle slots are packed side by
-side (``pack``): each slot's matrices in the top-left corner of arrays of the largest slot's
-size. Forces in N, displacements in m, SI units.
+active set from the contact set at t_n; then s' += Γ f, and the forces at t_{n+1}. The
+vehicle slots are packed side by side (``pack``): each slot's matrices in the top-left corner
+of arrays of the largest slot's size. Forces in N, displacements in m, SI units.
 """
 
 from __future__ import annotations
@@ -69,7 +69,8 @@ def advance(stepper, prepared, state, ahead, ends, known, rounds, P0, kt, ct, dx
     steps first), ``known`` the forces at the chunk's first t_n, ``rounds`` the fixed point's
     (rounds, mask) of every step; ``prepared`` packed (``pack``), the rest as
     ``BatchStep.step``. Returns the states after each step, (n, B, 3, J) and per slot
-    (n, B, 3d), the forces at t_{n+θ} (n, B, A) and the iterations (n, B)."""
+    (n, B, 3d), the forces at the grid's t_{n+1} and at t_{n+θ} (n, B, A) each, and the
+    iterations (n, B)."""
     beam, slots = state
     n, (B, _, J) = len(rounds[0]), beam.shape
     A = stepper.n_axles
@@ -86,7 +87,7 @@ def advance(stepper, prepared, state, ahead, ends, known, rounds, P0, kt, ct, dx
     main, rates, transfer = prepared["slots"]
     beams = np.empty((n, B, 3, J))
     states = np.empty((n, *packed.shape))
-    forces = np.empty((n, B, A))
+    grid, forces = np.empty((n, B, A)), np.empty((n, B, A))
     iterations = np.empty((n, B), np.int64)
     inputs = (beam, packed, operator, gamma, main, rates, transfer,
               _packed_wheels(stepper, vehicles), dofs, starts, widths, prepared["rhs"],
@@ -96,8 +97,8 @@ def advance(stepper, prepared, state, ahead, ends, known, rounds, P0, kt, ct, dx
               np.zeros((B, A)) if accel is None else accel, convective, flags,
               _kinematics(ahead, n, B, A, J), _kinematics(ends, n, B, A, J), known,
               rounds[0].astype(np.int64), rounds[1], batched_step.MAX_ACTIVE_SET_ITERATIONS)
-    _chunk(*_contiguous(inputs), beams, states, forces, iterations)
-    return (beams, [states[..., s, :3 * d] for s, d in enumerate(dofs)], forces,
+    _chunk(*_contiguous(inputs), beams, states, grid, forces, iterations)
+    return (beams, [states[..., s, :3 * d] for s, d in enumerate(dofs)], grid, forces,
             iterations)
 
 
@@ -136,6 +137,15 @@ def _solve(matrix, rhs):
 
 
 @compiled
+def _rowdot(matrix, k, vector, n):
+    """Σ_c matrix[k, c] vector[c], c < n."""
+    total = 0.0
+    for column in range(n):
+        total += matrix[k, column] * vector[column]
+    return total
+
+
+@compiled
 def _dot(row, vector):
     """Σ_k row_k vector_k."""
     total = 0.0
@@ -158,8 +168,8 @@ def _mass_acceleration(psi, dpsi, kappa, v, accel, q, q_rate, q_acc, convective,
 def _chunk(beam, slots, operator, gamma, main, rates, transfer, wheels, dofs, starts, widths,
            rhs0, inverse, flexibility, scaled, a, b, bh2, gh, P0, kt, ct, dx, uplift, mass,
            accel, convective, flags, ahead, ends, known, rounds, iterative, max_iterations,
-           beams_out, slots_out, forces_out, iterations_out):
-    """``advance``'s steps, scenario by scenario: into the four outputs."""
+           beams_out, slots_out, grid_out, forces_out, iterations_out):
+    """``advance``'s steps, scenario by scenario: into the five outputs."""
     has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
     n, B, J, A, S = rounds.shape[0], beam.shape[0], beam.shape[2], P0.shape[1], len(dofs)
     rows = operator.shape[1] - 3                  # the modes' predicted rows
@@ -171,8 +181,9 @@ def _chunk(beam, slots, operator, gamma, main, rates, transfer, wheels, dofs, st
     u, moved = np.empty(slots.shape[1:]), np.empty((S, main.shape[2]))
     rhs, forces, deck, trial = np.empty(A), np.empty(A), np.empty(A), np.empty(A)
     c0, c1, c2, modal = np.empty(A), np.empty(A), np.empty(A), np.empty(J)
+    grid = np.empty(A)
     for i in range(B):
-        q[:], u[:] = beam[i], slots[i]
+        q[:], u[:], grid[:] = beam[i], slots[i], known[i]
         for j in range(n):
             psi, dpsi, v, r, r_slope, kappa = (ahead[0][j, i], ahead[1][j, i], ahead[2][j, i],
                                                ahead[3][j, i], ahead[4][j, i], ahead[5][j, i])
@@ -182,14 +193,15 @@ def _chunk(beam, slots, operator, gamma, main, rates, transfer, wheels, dofs, st
                     free[k, m] = (operator[i, k, 0, m] * q[0, m] + operator[i, k, 1, m] * q[1, m]
                                   + operator[i, k, 2, m] * q[2, m])
             for s in range(S):
-                for k in range(widths[s] + 3 * dofs[s]):
-                    moved[s, k] = _dot(main[i, s, k, :3 * dofs[s]], u[s, :3 * dofs[s]])
+                matrix, state, size = main[i, s], u[s], 3 * dofs[s]
+                for k in range(widths[s] + size):
+                    moved[s, k] = _rowdot(matrix, k, state, size)
             # the contact system's right-hand side under F = P0 (eq 15)
             for x in range(A):
                 s, w = slot_of[x], within[x]
                 value = rhs0[i, x] + kt[i, x] * (r[x] + _dot(psi[x], free[0]) - moved[s, w])
                 if has_rates:
-                    wheel_rate = _dot(rates[i, s, w, :3 * dofs[s]], u[s, :3 * dofs[s]])
+                    wheel_rate = _rowdot(rates[i, s], w, u[s], 3 * dofs[s])
                     value += ct[i, x] * (v[x] * (r_slope[x] + _dot(dpsi[x], free[0]))
                                          + _dot(psi[x], free[1]) - wheel_rate)
                 if has_masses:
@@ -205,11 +217,16 @@ def _chunk(beam, slots, operator, gamma, main, rates, transfer, wheels, dofs, st
                         c1[x] += mass[i, x] * (2 * gh[i] * v[x] + bh2[i] * accel[i, x])
                         c2[x] = mass[i, x] * bh2[i] * v[x] * v[x]
             # the fixed point F ← V⁻¹ (rhs − D F) from F = V⁻¹ rhs
+            inverse_i = inverse[i]
             for x in range(A):
-                forces[x] = _dot(inverse[i, x], rhs)
+                forces[x] = _rowdot(inverse_i, x, rhs, A)
             for _ in range(rounds[j, i]):
+                modal[:] = 0.0
+                for x in range(A):
+                    for m in range(J):
+                        modal[m] += psi[x, m] * forces[x]
                 for m in range(J):
-                    modal[m] = _dot(psi[:, m], forces) / scaled[i, m]
+                    modal[m] /= scaled[i, m]
                 for x in range(A):
                     value = c0[x] * _dot(psi[x], modal)
                     if has_rates:
@@ -218,17 +235,15 @@ def _chunk(beam, slots, operator, gamma, main, rates, transfer, wheels, dofs, st
                         value += c2[x] * _dot(kappa[x], modal)
                     deck[x] = rhs[x] - value
                 for x in range(A):
-                    trial[x] = _dot(inverse[i, x], deck)
+                    trial[x] = _rowdot(inverse_i, x, deck, A)
                 forces[:] = trial
             iterations = 1
             exact = not iterative[j, i]
             for x in range(A):
                 exact = exact or (uplift[i, x] and forces[x] <= 0)
             if exact:
-                iterations = _active_set(i, j, psi, dpsi, kappa, q, u, ends, known, scaled,
-                                         flexibility, a, c0, c1, c2, rhs, P0, kt, ct, mass,
-                                         accel, uplift, wheels, dofs, slot_of, within,
-                                         convective, flags, max_iterations, forces)
+                iterations = _active_set(i, psi, dpsi, kappa, grid, scaled, flexibility, a,
+                                         c0, c1, c2, rhs, uplift, flags, max_iterations, forces)
             # to t_{n+1} (eqs 22–24)
             for m in range(J):
                 load = _dot(psi[:, m], forces) / dx
@@ -241,42 +256,45 @@ def _chunk(beam, slots, operator, gamma, main, rates, transfer, wheels, dofs, st
                         total += transfer[i, s, k, w] * (forces[starts[s] + w]
                                                          - P0[i, starts[s] + w])
                     u[s, k] = total
-            beams_out[j, i], slots_out[j, i] = q, u
+            _axle_forces(i, ends, j, q, u, P0, kt, ct, mass, accel, uplift, wheels, dofs,
+                         slot_of, within, convective, flags, grid)
+            beams_out[j, i], slots_out[j, i], grid_out[j, i] = q, u, grid
             forces_out[j, i], iterations_out[j, i] = forces, iterations
 
 
 @compiled
-def _active_set(i, j, psi, dpsi, kappa, q, u, ends, known, scaled, flexibility, a, c0, c1, c2,
-                rhs, P0, kt, ct, mass, accel, uplift, wheels, dofs, slot_of, within,
-                convective, flags, max_iterations, forces):
-    """``batched_step.active_set`` for scenario i at step j of the chunk, from the contact
-    set at t_n (the known forces at the chunk's first step, else the state's): the forces
-    into ``forces``; returns the iterations."""
+def _axle_forces(i, kinematics, j, q, u, P0, kt, ct, mass, accel, uplift, wheels, dofs,
+                 slot_of, within, convective, flags, out):
+    """``BatchStep.axle_forces`` of scenario i at the state (q, u) with the kinematics at
+    step j of the chunk: into ``out``."""
+    has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
+    psi, dpsi, v, r, r_slope, kappa = (kinematics[0][j, i], kinematics[1][j, i],
+                                       kinematics[2][j, i], kinematics[3][j, i],
+                                       kinematics[4][j, i], kinematics[5][j, i])
+    for x in range(len(out)):
+        s, w, d = slot_of[x], within[x], dofs[slot_of[x]]
+        wheel = wheels[i, s]
+        force = P0[i, x] + kt[i, x] * (r[x] + _dot(psi[x], q[0]) - _rowdot(wheel, w, u[s], d))
+        if has_rates:
+            force += ct[i, x] * (v[x] * (r_slope[x] + _dot(dpsi[x], q[0])) + _dot(psi[x], q[1])
+                                 - _rowdot(wheel, w, u[s, d:2 * d], d))
+        if has_masses:
+            force += mass[i, x] * _mass_acceleration(psi[x], dpsi[x], kappa[x], v[x],
+                                                     accel[i, x], q[0], q[1], q[2],
+                                                     convective[x], has_convective)
+        out[x] = max(force, 0.0) if uplift[i, x] else force
+
+
+@compiled
+def _active_set(i, psi, dpsi, kappa, contact, scaled, flexibility, a, c0, c1, c2, rhs,
+                uplift, flags, max_iterations, forces):
+    """``batched_step.active_set`` for scenario i, from the contact set of the forces
+    ``contact`` at t_n: the forces into ``forces``; returns the iterations."""
     has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
     A, J = len(rhs), len(scaled[i])
     active = np.empty(A, np.bool_)
-    if j == 0:
-        for x in range(A):
-            active[x] = known[i, x] > 0
-    else:  # the axle forces at t_n (BatchStep.axle_forces) from the grid's kinematics
-        e_psi, e_dpsi, e_v, e_r, e_slope, e_kappa = (ends[0][j - 1, i], ends[1][j - 1, i],
-                                                     ends[2][j - 1, i], ends[3][j - 1, i],
-                                                     ends[4][j - 1, i], ends[5][j - 1, i])
-        for x in range(A):
-            s, w, d = slot_of[x], within[x], dofs[slot_of[x]]
-            force = P0[i, x] + kt[i, x] * (e_r[x] + _dot(e_psi[x], q[0])
-                                           - _dot(wheels[i, s, w, :d], u[s, :d]))
-            if has_rates:
-                force += ct[i, x] * (e_v[x] * (e_slope[x] + _dot(e_dpsi[x], q[0]))
-                                     + _dot(e_psi[x], q[1])
-                                     - _dot(wheels[i, s, w, :d], u[s, d:2 * d]))
-            if has_masses:
-                force += mass[i, x] * _mass_acceleration(
-                    e_psi[x], e_dpsi[x], e_kappa[x], e_v[x], accel[i, x], q[0], q[1], q[2],
-                    convective[x], has_convective)
-            if uplift[i, x]:
-                force = max(force, 0.0)
-            active[x] = force > 0
+    for x in range(A):
+        active[x] = contact[x] > 0
     for x in range(A):
         active[x] = active[x] or not uplift[i, x]
     # the contact system's matrix Z (batched_step.contact_forces)

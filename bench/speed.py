@@ -12,7 +12,8 @@ the paper study and its cost per scenario-step.
    of the automatic solver choice against the reference solver's, in this process.
 3. ``vbigen study paper`` (the full grid, into a temporary directory): wall time, runs,
    scenario-steps and the worker time per scenario-step (running phase × workers /
-   scenario-steps).
+   scenario-steps), with the NumPy step and, where Numba is installed, with the compiled step
+   (the default there), and the ratio of their wall times.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from importlib.resources import files
 from pathlib import Path
 
 from critical_speed import bench as critical_speed_bench
+from vbigen.runtime.batched import compiled_backend
 from vbigen.runtime.simulate import as_case, simulate
 from vbigen.runtime.studies.paper import WORKERS, run_study
 
@@ -60,13 +62,20 @@ def timed(case):
 
 
 def study(workers: int) -> None:
-    with tempfile.TemporaryDirectory() as scratch:
-        t = run_study(scratch, quick=False, workers=workers, progress=False,
-                      echo=lambda _text: None).timing
-    per_step_us = t.simulate_s * t.workers / t.scenario_steps * 1e6
-    print(f"\nvbigen study paper (full grid, {t.workers} workers): wall {t.wall_s:.1f} s, "
-          f"{t.runs_total} runs, {t.scenario_steps} scenario-steps, "
-          f"{per_step_us:.2f} µs of worker time per scenario-step")
+    backends = ["numpy"] + (["numba"] if compiled_backend() == "numba" else [])
+    timings = {}
+    for backend in backends:
+        with tempfile.TemporaryDirectory() as scratch:
+            t = run_study(scratch, quick=False, workers=workers, progress=False,
+                          echo=lambda _text: None, backend=backend).timing
+        timings[backend] = t
+        per_step_us = t.simulate_s * t.workers / t.scenario_steps * 1e6
+        print(f"\nvbigen study paper (full grid, {t.workers} workers, {backend} step): wall "
+              f"{t.wall_s:.1f} s, {t.runs_total} runs, {t.scenario_steps} scenario-steps, "
+              f"{per_step_us:.2f} µs of worker time per scenario-step")
+    if len(timings) == 2:
+        print(f"the compiled step's study against the NumPy step's, this run: "
+              f"{timings['numpy'].wall_s / timings['numba'].wall_s:.2f}× less wall time")
 
 
 def main() -> None:

@@ -197,7 +197,7 @@ def _study(args) -> int:
 
     try:
         run_study(args.out, quick=args.quick, resume=args.resume, force=args.force,
-                  workers=args.workers)
+                  workers=args.workers, backend=args.backend)
     except Interrupted as interrupted:
         print(f"vbigen: {interrupted}", file=sys.stderr)
         return 130
@@ -211,7 +211,7 @@ def _sweep(args) -> int:
     try:
         done = sweep(args.sweep, args.out, workers=args.workers, dask_local=args.dask_local,
                      scheduler=args.scheduler, resume=args.resume, force=args.force,
-                     progress=sys.stderr.isatty())
+                     progress=sys.stderr.isatty(), backend=args.backend)
     except Interrupted as interrupted:
         print(f"vbigen: {interrupted}", file=sys.stderr)
         return 130
@@ -339,6 +339,11 @@ def _describe_search(path, found, case, table4: dict | None) -> str:
     return "\n".join(lines)
 
 
+def _backend_option(command) -> None:
+    command.add_argument("--backend", metavar="numpy|numba", help="the batched step's backend "
+                         "(default: numba where it is installed, the fast extra, else numpy)")
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="vbigen", description="Vehicle-bridge interaction: "
                                   "trucks crossing finite-difference beams (SI units).")
@@ -388,6 +393,7 @@ def parser() -> argparse.ArgumentParser:
     study.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
     study.add_argument("--force", action="store_true", help="write into a folder that holds "
                        "other files (they are never removed)")
+    _backend_option(study)
     study.set_defaults(run=_study)
 
     sweep = commands.add_parser("sweep", help="run a sweep file: a base case and axes (grid, "
@@ -405,6 +411,7 @@ def parser() -> argparse.ArgumentParser:
                        "OUT/.runs and run only the rest")
     sweep.add_argument("--force", action="store_true", help="write into a folder that holds "
                        "other files (they are never removed)")
+    _backend_option(sweep)
     sweep.set_defaults(run=_sweep)
 
     critical = commands.add_parser(

@@ -25,8 +25,10 @@ WORKERS = 2
 
 def run_study(out: str | Path = "results", *, quick: bool = False, resume: bool = False,
               force: bool = False, workers: int = WORKERS, progress: bool = True,
-              echo: Callable[[str], None] = print) -> StudyResult:
-    """Run (or resume) the paper study into ``out`` and write every output file.
+              echo: Callable[[str], None] = print, backend: str | None = None) -> StudyResult:
+    """Run (or resume) the paper study into ``out`` and write every output file; ``backend``
+    the batched step's (``batched.BACKENDS``; by default the compiled one where Numba is
+    installed).
 
     Ctrl-C stops the workers, keeps every finished chunk and raises ``Interrupted``; any
     other failure leaves the finished chunks too.
@@ -37,7 +39,7 @@ def run_study(out: str | Path = "results", *, quick: bool = False, resume: bool 
     hint = f"vbigen study paper --out {out} {'--quick ' if quick else ''}--resume"
     with executor:
         finished = run_plan(plan, folder, executor, progress=progress, echo=echo,
-                            resume_hint=hint)
+                            resume_hint=hint, backend=backend)
     finished.timing.workers = workers
     result = StudyResult(folder.path, quick, finished.rows, table4(finished.rows),
                          finished.timing)

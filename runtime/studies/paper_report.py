@@ -269,6 +269,7 @@ def report(result: StudyResult) -> str:
             f"| compute time of all chunks, every session, summed over workers | "
             f"{t.compute_s_all_sessions:.1f} s |",
             f"| worker processes | {t.workers} |",
+            f"| the batched step's backend | {t.backend} |",
             f"| peak memory, main process (getrusage) | {t.peak_rss_main_kb / 1024:.0f} MB |",
             f"| peak memory, largest worker (getrusage) | "
             f"{t.peak_rss_worker_kb / 1024:.0f} MB |", ""]
@@ -445,7 +446,8 @@ def summary(result: StudyResult) -> str:
                      f"{top['profile']}, V1 = {top['v1_m_s']:g} m/s, v2 = {top['v2_m_s']:g} m/s")
     lines += ["", "Table 4: " + _agreement_sentence(result.table4),
               (f"{t.runs_this_session} simulations in {t.simulate_s:.1f} s "
-               f"({t.runs_per_s:.2f}/s)" if t.runs_this_session else "no simulation run")
+               f"({t.runs_per_s:.2f}/s, {t.backend} step)" if t.runs_this_session
+               else "no simulation run")
               + f", {t.runs_reused} reused, {t.wall_s:.1f} s in all; peak memory "
               f"{t.peak_rss_main_kb / 1024:.0f} MB (main), "
               f"{t.peak_rss_worker_kb / 1024:.0f} MB (worker)",

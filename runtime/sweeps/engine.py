@@ -51,6 +51,7 @@ class Timing:
     peak_rss_main_kb: int = 0
     peak_rss_worker_kb: int = 0
     workers: int = 1
+    backend: str = "numpy"   # the batched step's (``batched.BACKENDS``)
     started: float = field(default_factory=time.perf_counter)
 
     @property
@@ -101,16 +102,17 @@ def result_row(run_id: str, result, wall_s: float) -> dict:
             "warnings": json.dumps(list(result.warnings)), "wall_s": wall_s}
 
 
-def execute_chunk(task: tuple[str, list[tuple[str, dict, bool]]]) -> ChunkOutput:
-    """Build the cases of one chunk and run them in one ``simulate_many`` call."""
+def execute_chunk(task: tuple[str, list[tuple[str, dict, bool]], str]) -> ChunkOutput:
+    """Build the cases of one chunk and run them in one ``simulate_many`` call, on the
+    task's backend of the batched step."""
     from ..case import case_from_dict
     from ..simulate import simulate_many
 
-    chunk_id, runs = task
+    chunk_id, runs, backend = task
     start = time.perf_counter()
     cases = [case_from_dict(case) for _, case, _ in runs]
     results = simulate_many(cases, batch_size=len(cases),
-                            midspan=any(history for _, _, history in runs))
+                            midspan=any(history for _, _, history in runs), backend=backend)
     wall = time.perf_counter() - start
     rows = [result_row(key, result, wall / len(runs))
             for (key, _, _), result in zip(runs, results, strict=True)]
@@ -148,12 +150,19 @@ def chunk_id(run_ids: list[str]) -> str:
 
 
 def run_plan(plan: Plan, folder: OutputFolder, executor, *, progress: bool = True,
-             echo: Callable[[str], None] = print, resume_hint: str = "") -> Finished:
+             echo: Callable[[str], None] = print, resume_hint: str = "",
+             backend: str | None = None) -> Finished:
     """Run every run of ``plan`` not yet finished in ``folder`` on ``executor`` (module
-    docstring); ``resume_hint`` is the command that continues after an interruption."""
+    docstring); ``resume_hint`` is the command that continues after an interruption;
+    ``backend`` the batched step's (``batched.BACKENDS``; by default the compiled one where
+    Numba is installed)."""
     from tqdm import tqdm
 
-    timing = Timing(started=time.perf_counter())
+    from ..batched import check_backend, compiled_backend
+
+    backend = compiled_backend() if backend is None else backend
+    check_backend(backend)
+    timing = Timing(started=time.perf_counter(), backend=backend)
     folder.check()
     items = validate(plan, progress)
     folder.claim()
@@ -169,7 +178,7 @@ def run_plan(plan: Plan, folder: OutputFolder, executor, *, progress: bool = Tru
     for members in cut:
         chosen = [runs[todo_items[i]] for i in members]
         tasks.append((chunk_id([r.run_id for r in chosen]),
-                      [(r.run_id, r.case, r.history) for r in chosen]))
+                      [(r.run_id, r.case, r.history) for r in chosen], backend))
     timing.runs_total, timing.runs_reused = len(plan), len(done)
     timing.workers = executor.workers
     estimate = sum(estimated_time_s([items[todo_items[i]] for i in c]) for c in cut)

@@ -27,14 +27,16 @@ class SweepResult:
 
 def sweep(definition: str | Path | dict, out: str | Path, *, workers: int | None = None,
           dask_local: int | None = None, scheduler: str | None = None, resume: bool = False,
-          force: bool = False, progress: bool = False, echo=print) -> SweepResult:
+          force: bool = False, progress: bool = False, echo=print,
+          backend: str | None = None) -> SweepResult:
     """Run a sweep: a sweep file's path, or its contents as a dict (relative paths then from
     the current directory). Local processes by default (``workers``: all cores), or a Dask
     ``LocalCluster`` of ``dask_local`` workers, or the cluster at ``scheduler``.
 
     Every run's case is checked before any runs; ``resume`` keeps the finished runs of an
     earlier call with the same sweep; ``force`` writes into a folder that holds other files
-    (never removing them).
+    (never removing them); ``backend`` is the batched step's (``batched.BACKENDS``; by default
+    the compiled one where Numba is installed).
 
     Worker processes import the calling script again, so a script calls this under
     ``if __name__ == "__main__":``; called while a worker imports it, it says so.
@@ -51,6 +53,6 @@ def sweep(definition: str | Path | dict, out: str | Path, *, workers: int | None
     with executor_named(workers=workers, dask_local=dask_local,
                         scheduler=scheduler) as executor:
         finished = run_plan(plan, folder, executor, progress=progress, echo=echo,
-                            resume_hint=hint)
+                            resume_hint=hint, backend=backend)
     files = write_sweep_outputs(folder.path, parsed, plan, finished, folder.record)
     return SweepResult(parsed, finished.rows, files, finished.timing, folder.path)

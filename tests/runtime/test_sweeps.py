@@ -94,6 +94,28 @@ def test_grid_rows_equal_simulate_of_their_case(grid):
     assert copy.plan().entries == plan.entries
 
 
+def test_the_numpy_step_gives_the_rows_to_rounding(grid):
+    """``--backend numpy`` (the default where Numba is missing) against the default run: the
+    same runs, every number within 1e-12 of the largest of its column."""
+    folder, sweep = grid
+    out = folder / "numpy"
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "1",
+                 "--backend", "numpy"]) == 0
+    ours, theirs = rows(out), rows(folder / "w1")
+    assert [r["run_id"] for r in ours] == [r["run_id"] for r in theirs]
+    for key in ("daf", "max_moment_n_m", "max_deflection_m", "max_acceleration_m_s2"):
+        scale = max(abs(r[key]) for r in theirs)
+        assert all(abs(a[key] - b[key]) <= 1e-12 * scale for a, b in zip(ours, theirs, strict=True))
+    assert [r["cop"] for r in ours] == [r["cop"] for r in theirs]
+
+
+def test_an_unknown_backend_is_refused_before_any_run(grid, capsys):
+    folder, sweep = grid
+    out = folder / "fortran"
+    assert main(["sweep", str(sweep), "--out", str(out), "--backend", "fortran"]) == 2
+    assert "backend" in capsys.readouterr().err and not out.exists()
+
+
 def test_two_workers_and_dask_give_the_same_rows(grid):
     folder, sweep = grid
     for option in (["--workers", "2"], ["--dask-local", "2"]):

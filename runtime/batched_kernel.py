@@ -19,7 +19,11 @@ import numpy as np
 from . import batched_step
 
 compiled = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-"""IEEE arithmetic as NumPy's (no fastmath), cached on disk after the first compilation."""
+"""Compiled once and cached on disk; sums may be reassociated and multiply-adds fused
+(rounding only: no assumption about NaN, infinities or signed zeros)."""
+inlined = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"}, inline="always")
+"""The small helpers, inlined where they are called (a call passing arrays costs more than
+the helper's arithmetic)."""
 
 
 def pack(stepper, prepared: dict) -> dict:
@@ -136,7 +140,7 @@ def _solve(matrix, rhs):
     return x
 
 
-@compiled
+@inlined
 def _rowdot(matrix, k, vector, n):
     """Σ_c matrix[k, c] vector[c], c < n."""
     total = 0.0
@@ -145,7 +149,7 @@ def _rowdot(matrix, k, vector, n):
     return total
 
 
-@compiled
+@inlined
 def _dot(row, vector):
     """Σ_k row_k vector_k."""
     total = 0.0
@@ -154,7 +158,7 @@ def _dot(row, vector):
     return total
 
 
-@compiled
+@inlined
 def _mass_acceleration(psi, dpsi, kappa, v, accel, q, q_rate, q_acc, convective, has_convective):
     """a of the axle's moving mass (``batched_step.Masses.acceleration``): ψ·q̈, plus
     2vψ'·q̇ + v²κ·q + v̇ψ'·q where ``convective``."""
@@ -262,7 +266,7 @@ def _chunk(beam, slots, operator, gamma, main, rates, transfer, wheels, dofs, st
             forces_out[j, i], iterations_out[j, i] = forces, iterations
 
 
-@compiled
+@inlined
 def _axle_forces(i, kinematics, j, q, u, P0, kt, ct, mass, accel, uplift, wheels, dofs,
                  slot_of, within, convective, flags, out):
     """``BatchStep.axle_forces`` of scenario i at the state (q, u) with the kinematics at

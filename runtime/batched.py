@@ -36,7 +36,7 @@ import numpy as np
 
 from ..modelgen.errors import InputError
 from . import batched_step
-from .batched_deck import Deck, deck_for, local_moment_factor
+from .batched_deck import Deck, SineDeck, deck_for, local_moment_factor
 from .batched_step import BatchStep
 from .blas import one_blas_thread
 from .case import BRIDGE_KEYS, Case
@@ -388,7 +388,8 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
                                           st.vehicles, at(k0, 0), st.mass, travel)
     steps = int(st.steps.max())
     record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan,
-                       np.array([deck.deflection_scale(s.beam) for s in systems]))
+                       np.array([deck.deflection_scale(s.beam) for s in systems]),
+                       compiled=backend == "numba")
     record(0, state[0][None], forces[None], k0[0], np.zeros((1, B), int))
     dts = np.stack([step_lengths(t) for t in st.times])
     dt, prepared = np.full((B, 1), np.nan), None
@@ -502,10 +503,16 @@ class _Recorder:
     """
 
     def __init__(self, st: _Stack, deck: Deck, beam, B: int, A: int, steps: int,
-                 midspan: bool, scale: np.ndarray):
-        """``scale``: each scenario's ``Deck.deflection_scale``."""
+                 midspan: bool, scale: np.ndarray, compiled: bool = False):
+        """``scale``: each scenario's ``Deck.deflection_scale``; ``compiled``: the simple
+        span's exact fields from ``sine_deck_kernel`` (Numba)."""
         self.st, self.deck, self.beam = st, deck, beam
         self.scale = scale
+        self.fields = None
+        if compiled and isinstance(deck, SineDeck):
+            from . import sine_deck_kernel
+
+            self.fields = sine_deck_kernel
         self.mid = midspan_unknown(beam) if midspan else None
         #: the supports that are unknowns (rigid interior ones, elastic ones), by index
         self.supports = [s for s, u in enumerate(beam.support_unknowns) if u is not None]
@@ -678,18 +685,29 @@ class _Recorder:
         x = self._positions(s, b)
         dynamic = self.modal[s, b] / self.st.m[b]                 # q_j − q_s,j
         i, wl, wr = self.beam.point_weights(x)
+        if self.fields is not None:
+            return self.fields.deflection_maxima(i, wl, wr, forces, dynamic, self.scale[b],
+                                                 deck.shapes, deck.x, deck.span, deck.dx)
         field = (deck.deflection_field(i, wl, wr, forces) / self.scale[b][:, None]
                  - deck.modal_field(dynamic))
         return _row_maximum(field)
 
     def _static_deflection_at(self, s, b):
         """The static loads' downward deflection maximum and node at steps s of scenarios b."""
+        deck = self.deck
         i, wl, wr = self.beam.point_weights(self._positions(s, b))
-        field = self.deck.deflection_field(i, wl, wr, self.st.P0[b]) / self.scale[b][:, None]
+        if self.fields is not None:
+            return self.fields.deflection_maxima(i, wl, wr, self.st.P0[b],
+                                                 np.zeros((len(b), deck.modes)),
+                                                 self.scale[b], deck.shapes, deck.x,
+                                                 deck.span, deck.dx)
+        field = deck.deflection_field(i, wl, wr, self.st.P0[b]) / self.scale[b][:, None]
         return _row_maximum(field)
 
     def _acceleration_at(self, s, b):
         """The largest |Σ_j≤J Φ_j q̈_j| over the nodes and its node at steps s of scenarios b."""
+        if self.fields is not None:
+            return self.fields.modal_maxima(self.acceleration[s, b], self.deck.shapes)
         field = np.abs(self.deck.modal_field(self.acceleration[s, b]))
         return _row_maximum(field)
 
@@ -816,8 +834,7 @@ class _Recorder:
         for start in range(0, len(s), ROWS // 4):  # rows of every node each
             ss, bb = s[start:start + ROWS // 4], b[start:start + ROWS // 4]
             i, wl, wr = self.beam.point_weights(self._positions(ss, bb))
-            field = deck.moment_field(self.modal[ss, bb], i, wl, wr, self.forces[ss, bb])
-            found.append((ss, bb, *deck.span_maxima(field)))
+            found.append((ss, bb, *self._moment_field_maxima(ss, bb, i, wl, wr)))
         if found:
             ss, bb, peak, peak_node = (np.concatenate(p) for p in zip(*found, strict=True))
             value, node_at, t_at = self._first_largest_per_span(ss, bb, peak, peak_node, t, B)
@@ -825,6 +842,17 @@ class _Recorder:
             best[better], node[better], t_max[better] = (value[better], node_at[better],
                                                          t_at[better])
         return best, node, t_max, static, single
+
+    def _moment_field_maxima(self, s, b, i, wl, wr):
+        """Each span's largest moment over its nodes and its node at steps s of scenarios b,
+        the axles at (i, wl, wr): (rows, R) each."""
+        deck, coordinates, forces = self.deck, self.modal[s, b], self.forces[s, b]
+        if self.fields is not None:
+            starts, stops = (np.array(ends, np.int64) for ends in zip(*[
+                (r.start, r.stop) for r in deck.spans], strict=True))
+            return self.fields.moment_maxima(coordinates, i, wl, wr, forces, deck.shapes,
+                                             deck.x, deck.span, deck.local, starts, stops)
+        return deck.span_maxima(deck.moment_field(coordinates, i, wl, wr, forces))
 
     def peaks(self) -> list[Peaks]:
         """Maxima over nodes and steps, per scenario, with the records, the spans' sagging and

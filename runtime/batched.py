@@ -600,7 +600,12 @@ class _Recorder:
         maximum: (rows, R) each, (rows, R, K − 1)."""
         x, loads = self._loads(s, b)
         i, wl, wr = self.beam.point_weights(x)
-        return self.deck.loaded_maxima(self.modal[s, b], i, wl, wr, loads[..., :self.sets])
+        deck, sets = self.deck, loads[..., :self.sets]
+        if self.fields is not None:
+            return self.fields.loaded_maxima(self.modal[s, b], i, wl, wr, sets,
+                                             deck.moment_shapes, deck.x, deck.span,
+                                             deck.local, deck.field_bound)
+        return deck.loaded_maxima(self.modal[s, b], i, wl, wr, sets)
 
     @staticmethod
     def _first_largest(s, b, value, node, t, B):

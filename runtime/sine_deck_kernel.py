@@ -113,3 +113,67 @@ def moment_maxima(coordinates, i, wl, wr, forces, shapes, x, span, local, starts
                     best, where = y, p
             value[row, r], node[row, r] = best, where
     return value, node
+
+
+@compiled
+def loaded_maxima(coordinates, i, wl, wr, loads, shapes, x, span, local, field_bound):
+    """``SineDeck.loaded_maxima`` row by row: at the loaded unknowns, sorted along the span
+    (``static_moment_at_loads``, its running sums in the same order), under K load sets
+    (rows, A, K), the first the tyre forces: the dynamic moment's largest value and its
+    unknown, an upper bound of it over every unknown, and each other set's static maximum (at
+    least 0); (rows, 1) each, (rows, 1, K − 1)."""
+    rows, A, K = loads.shape
+    P = 2 * A
+    value, node = np.empty((rows, 1)), np.empty((rows, 1), np.int64)
+    upper, statics = np.empty((rows, 1)), np.empty((rows, 1, K - 1))
+    key, nodes = np.empty(P, np.int64), np.empty(P, np.int64)
+    w, load, arm, moment = (np.empty((P, K)), np.empty((P, K)), np.empty((P, K)),
+                            np.empty((P, K)))
+    for row in range(rows):
+        for a in range(A):  # the loaded unknowns, then their order: sorted by node, then order
+            key[a], key[A + a] = i[row, a] * P + a, (i[row, a] + 1) * P + A + a
+        key.sort()
+        for p in range(P):
+            nodes[p], source = key[p] // P, key[p] % P
+            axle, weight = (source, wl[row, source]) if source < A else (source - A,
+                                                                          wr[row, source - A])
+            for k in range(K):
+                w[p, k] = weight * loads[row, axle, k]
+        for k in range(K):
+            loads_sum, arms_sum = 0.0, 0.0
+            for p in range(P):
+                loads_sum += w[p, k]
+                arms_sum += x[nodes[p]] * w[p, k]
+                load[p, k], arm[p, k] = loads_sum, arms_sum
+            for p in range(P):
+                moment[p, k] = x[nodes[p]] * (load[P - 1, k] - arm[P - 1, k] / span
+                                              - load[p, k]) + arm[p, k]
+        if local:  # c Δx times the whole force on the node (axles may share one)
+            start = 0
+            for p in range(P):
+                if p > 0 and nodes[p] != nodes[p - 1]:
+                    start = p
+                end = p
+                while end + 1 < P and nodes[end + 1] == nodes[p]:
+                    end += 1
+                for k in range(K):
+                    moment[p, k] += local * (load[end, k] - (load[start, k] - w[start, k]))
+        best, where, static_top = -np.inf, 0, -np.inf
+        for p in range(P):
+            y = _modal(coordinates[row], shapes, nodes[p]) + moment[p, 0]
+            if y > best:
+                best, where = y, nodes[p]
+            static_top = max(static_top, moment[p, 0])
+        pressing, dynamic = 0.0, 0.0
+        for a in range(A):
+            pressing += abs(loads[row, a, 0])
+        for j in range(len(coordinates[row])):
+            dynamic += abs(coordinates[row, j])
+        value[row, 0], node[row, 0] = best, where
+        upper[row, 0] = max(static_top, 0.0) + local * pressing + field_bound * dynamic
+        for k in range(1, K):
+            top = -np.inf
+            for p in range(P):
+                top = max(top, moment[p, k])
+            statics[row, 0, k - 1] = max(top, 0.0)
+    return value, node, upper, statics

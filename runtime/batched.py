@@ -266,7 +266,7 @@ class _Roads:
 
 BACKENDS = ("numpy", "numba")
 """How the batched step runs: NumPy calls over the batch, or the same step compiled with
-Numba (``batched_kernel``), scenario by scenario, where Numba is installed."""
+Numba (``batched_step_kernel``), scenario by scenario, where Numba is installed."""
 
 
 def compiled_backend() -> str:
@@ -309,7 +309,7 @@ def _prepared(stepper, prepared, rows, scheme, h, dt, dx, st: _Stack, backend: s
                           st.kt[rows], st.ct[rows], _take(st.vehicles, rows), st.P0[rows],
                           st.rates)
     if backend == "numba":
-        from .batched_kernel import pack
+        from .batched_step_kernel import pack
 
         new = pack(stepper, new)
     if prepared is None:
@@ -354,11 +354,18 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
     alive, cur, roads = np.arange(B), st, _Roads(systems)
     curvatures = st.masses is not None and bool(st.masses.convective.any())
 
+    if backend == "numba":
+        from . import batched_deck_kernel
+
+        at_points = partial(batched_deck_kernel.at_points, deck)
+    else:
+        at_points = deck.at_points
+
     def kinematics(t):
         """(ψ, ψ', v, r, r', κ) of every running axle at times t (K, B, 1), and x; ψ', v and
         r' None without rates (``_Stack.rates``), κ without convective masses."""
         x = cur.positions_m(t)
-        psi, dpsi, kappa = deck.at_points(x, slopes=st.rates, curvatures=curvatures)
+        psi, dpsi, kappa = at_points(x, slopes=st.rates, curvatures=curvatures)
         r, r_slope = roads(x, slope=st.rates)
         return (psi, dpsi, cur.velocities_m_s(t) if st.rates else None, r, r_slope, kappa), x
 
@@ -418,7 +425,7 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
         rounds = batched_step.fixed_point_rounds(
             prepared, ahead, None if st.masses is None else (st.masses, cur.mass, travel))
         if backend == "numba":
-            from .batched_kernel import advance
+            from .batched_step_kernel import advance
 
             beams, slots, kept_forces, ahead_forces, kept_iterations = advance(
                 stepper, prepared, state, ahead, ends, forces, rounds, cur.P0, cur.kt, cur.ct,
@@ -505,14 +512,14 @@ class _Recorder:
     def __init__(self, st: _Stack, deck: Deck, beam, B: int, A: int, steps: int,
                  midspan: bool, scale: np.ndarray, compiled: bool = False):
         """``scale``: each scenario's ``Deck.deflection_scale``; ``compiled``: the simple
-        span's exact fields from ``sine_deck_kernel`` (Numba)."""
+        span's exact fields from ``batched_deck_kernel`` (Numba)."""
         self.st, self.deck, self.beam = st, deck, beam
         self.scale = scale
         self.fields = None
         if compiled and isinstance(deck, SineDeck):
-            from . import sine_deck_kernel
+            from . import batched_deck_kernel
 
-            self.fields = sine_deck_kernel
+            self.fields = batched_deck_kernel
         self.mid = midspan_unknown(beam) if midspan else None
         #: the supports that are unknowns (rigid interior ones, elastic ones), by index
         self.supports = [s for s, u in enumerate(beam.support_unknowns) if u is not None]

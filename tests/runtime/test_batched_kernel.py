@@ -1,4 +1,5 @@
-"""The compiled batched step (``batched_kernel``, Numba) against the NumPy step it compiles.
+"""The compiled batched solver (``batched_step_kernel`` and ``batched_deck_kernel``, Numba)
+against the NumPy one it compiles.
 
 Both run the same arithmetic in another order (the kernel sums scenario by scenario, and its
 sums may be reassociated and fused), so they differ by rounding: a few ulps per operation,
@@ -117,3 +118,21 @@ def test_backends_are_named_and_numba_is_refused_where_missing(monkeypatch):
     with pytest.raises(InputError) as error:
         simulate_batch([case], backend="numba")
     assert "vbigen[fast]" in str(error.value)
+
+
+@pytest.mark.parametrize("preset", ["paper-25", "two-span-25"])
+def test_the_modes_at_the_axles_are_the_numpy_decks_bit_for_bit(preset):
+    """Interpolation is elementwise arithmetic in the same order: the same numbers, on and off
+    the deck, at nodes, supports and within their rounding margin."""
+    from vbigen.runtime import batched_deck_kernel
+    from vbigen.runtime.batched_deck import deck_for
+
+    case = case_from_dict({"bridge": {"preset": preset, "elements": 40},
+                           "vehicles": [{"model": "sprung-mass", "speed": 20.0}]})
+    deck, span = deck_for(case.beam, 8), case.beam.span_m
+    x = np.concatenate([np.linspace(-3.0, span + 3.0, 997), np.arange(41) * span / 40,
+                        [span * (1 + 1e-10), -1e-10 * span, span * (1 + 1e-8)]])
+    x = x.reshape(-1, 3)[:, None, :].repeat(2, axis=1)   # (points, scenarios, axles)
+    for ours, theirs in zip(batched_deck_kernel.at_points(deck, x, True, True),
+                            deck.at_points(x, True, True), strict=True):
+        assert ours.shape == theirs.shape and np.array_equal(ours, theirs)

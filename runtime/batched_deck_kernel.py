@@ -1,12 +1,13 @@
-"""The simple span's exact fields (``batched_deck.SineDeck``) compiled with Numba, row by row:
-the largest downward deflection, |acceleration| and moment over the nodes of each (step,
-scenario) row that the maxima search evaluates exactly (``batched._Recorder``), without the
-(rows × nodes) temporaries of the NumPy path.
+"""The batched deck's evaluations (``batched_deck``) compiled with Numba: the integrated modes
+at the axles on any deck (``Deck.at_points``), and on the simple span (``SineDeck``) the
+largest downward deflection, |acceleration| and moment over the nodes of each (step, scenario)
+row that the maxima search evaluates exactly (``batched._Recorder``), without the (rows ×
+nodes) temporaries of the NumPy path.
 
-The static fields are the NumPy path's running sums in its order (``SineDeck.running_moment``),
-so they round the same way; the modal fields Σ_j c_j S_j are summed mode by mode and agree with
-NumPy's to rounding. Forces in N, moments in N·m, deflections EI times m (``deflection_scale``
-divides), SI units.
+The interpolation and the static fields are the NumPy path's arithmetic in its order (the
+running sums of ``SineDeck.running_moment``), so they round the same way; the modal fields
+Σ_j c_j S_j are summed mode by mode and agree with NumPy's to rounding. Forces in N, moments in
+N·m, deflections EI times m (``deflection_scale`` divides), SI units.
 """
 
 from __future__ import annotations
@@ -14,8 +15,45 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .bridge import SUPPORT_ROUNDING
+
 compiled = numba.njit(cache=True, nogil=True)
 """Compiled once and cached on disk; IEEE arithmetic in the order written."""
+
+
+def at_points(deck, x_m: np.ndarray, slopes: bool, curvatures: bool = False):
+    """``Deck.at_points``: ψ_j (..., J) of the integrated modes at points x, their slopes
+    dψ_j/dx (1/m) with ``slopes`` and the curvature table's values with ``curvatures`` (else
+    None), linear between nodes, zero off the deck."""
+    beam = deck.beam
+    margin = SUPPORT_ROUNDING * beam.span_m
+    points = np.ascontiguousarray(x_m).ravel()
+    psi, rise = _interpolated(points, deck.interpolation, beam.span_m, beam.dx_m,
+                              beam.elements, margin)
+    kappa = (_interpolated(points, deck.curvature_interpolation, beam.span_m, beam.dx_m,
+                           beam.elements, margin)[0].reshape(*x_m.shape, -1)
+             if curvatures else None)
+    shape = (*x_m.shape, deck.modes)
+    return (psi.reshape(shape), (rise / beam.dx_m).reshape(shape) if slopes else None, kappa)
+
+
+@compiled
+def _interpolated(x, table, span, dx, elements, margin):
+    """Each point's row of an interpolation table (``Deck._interpolation``: values at the
+    element's left node, then their rise to the right one; row ``elements`` zero, for points
+    off the deck) at ξ: the values and the rises, (points, J) each."""
+    J = table.shape[1] // 2
+    value, rise = np.empty((len(x), J)), np.empty((len(x), J))
+    for k in range(len(x)):
+        inside = x[k] >= -margin and x[k] <= span + margin
+        scaled = min(max(x[k], 0.0), span) / dx if inside else 0.0
+        node = min(max(np.floor(scaled), 0.0), elements - 1)
+        xi = scaled - node
+        row = int(node) if inside else elements
+        for j in range(J):
+            rise[k, j] = table[row, J + j]
+            value[k, j] = rise[k, j] * xi + table[row, j]
+    return value, rise
 
 
 @compiled

@@ -1,7 +1,8 @@
 """The batched step (``batched_step.BatchStep.step``) compiled with Numba: the same arithmetic,
 scenario by scenario and step by step over a chunk of steps in one call, so that no NumPy call
-is paid per tiny matrix. Optional: it runs where Numba is installed (``available``), and the
-NumPy step stays the reference it is tested against (equal within rounding).
+is paid per tiny matrix. Optional: it runs where Numba is installed
+(``batched.compiled_backend``), and the NumPy step stays the reference it is tested against
+(equal within rounding).
 
 Per scenario and step, as ``BatchStep.step``: the free steps of the modes and the vehicle slots
 (s' = Φ s), the tyre forces at t_{n+θ} by the fixed point preconditioned with the vehicles'
@@ -104,7 +105,6 @@ def advance(stepper, prepared, state, ahead, ends, known, rounds, P0, kt, ct, dx
     _chunk(*_contiguous(inputs), beams, states, grid, forces, iterations)
     return (beams, [states[..., s, :3 * d] for s, d in enumerate(dofs)], grid, forces,
             iterations)
-
 
 
 def _contiguous(inputs):

@@ -311,7 +311,7 @@ def _prepared(stepper, prepared, rows, scheme, h, dt, dx, st: _Stack, backend: s
     if backend == "numba":
         from .batched_step_kernel import pack
 
-        new = pack(stepper, new)
+        new = pack(stepper, new, scheme, h[rows], dt[rows], _take(st.vehicles, rows))
     if prepared is None:
         return new
     _put(prepared, rows, new)
@@ -428,8 +428,8 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
             from .batched_step_kernel import advance
 
             beams, slots, kept_forces, ahead_forces, kept_iterations = advance(
-                stepper, prepared, state, ahead, ends, forces, rounds, cur.P0, cur.kt, cur.ct,
-                beam.dx_m, cur.uplift, cur.vehicles, cur.mass, travel)
+                stepper, scheme, prepared, state, ahead, ends, forces, rounds, cur.P0, cur.kt,
+                cur.ct, beam.dx_m, cur.uplift, cur.vehicles, cur.mass, travel)
             for j in range(n):
                 _settled(kept_iterations[j], ahead_forces[j], ahead_x[j], ahead_t[:, j], alive,
                          systems)

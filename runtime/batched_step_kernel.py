@@ -27,23 +27,25 @@ inlined = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"}, i
 the helper's arithmetic)."""
 
 
-def pack(stepper, prepared: dict) -> dict:
-    """``prepared`` (``BatchStep.prepare``) with its per-slot matrices packed for the kernel:
-    "slots" becomes (main, wheel rates, transfer), each (B, slots, rows, columns) with slot s
-    in the corner of its own size (zeros elsewhere; wheel rates zeros without rates)."""
-    slots = prepared["slots"]
-    B = slots[0][0].shape[0]
-    S = len(stepper.slots)
+def pack(stepper, prepared: dict, scheme, h, dt, vehicles) -> dict:
+    """``prepared`` (``BatchStep.prepare``) with the vehicles' step in its effective form for
+    the kernel, in place of the slots' transitions: per slot the accelerations at t_{n+θ}
+    under f = 0, ẍ_θ = R s (d × 3d, ``Scheme.transition``'s prediction), and the response to
+    the tyre forces A⁻¹ Wᵀ (d × axles), each (B, slots, rows, columns) with slot s in the
+    corner of its own size (zeros elsewhere); the scheme's θ, β, γ and each scenario's h = θΔt
+    and Δt (s) beside. Displacements and velocities follow from ẍ_θ by the scheme's explicit
+    formulas (eqs 20–24), d multiply-adds each, where the transition's product costs 3d."""
+    B, S = h.shape[0], len(stepper.slots)
     d = max(dofs for dofs, _ in stepper.slots)
     A = max(axles for _, axles in stepper.slots)
-    main, rates, transfer = (np.zeros((B, S, A + 3 * d, 3 * d)), np.zeros((B, S, A, 3 * d)),
-                             np.zeros((B, S, 3 * d, A)))
-    for s, ((dofs, axles), (m, r, t)) in enumerate(zip(stepper.slots, slots, strict=True)):
-        main[:, s, :axles + 3 * dofs, :3 * dofs] = m
-        if r is not None:
-            rates[:, s, :axles, :3 * dofs] = r
-        transfer[:, s, :3 * dofs, :axles] = t
-    return {**prepared, "slots": (main, rates, transfer)}
+    free, transfer = np.zeros((B, S, d, 3 * d)), np.zeros((B, S, d, A))
+    for s, ((dofs, axles), (M, Cs, Ks, W)) in enumerate(zip(stepper.slots, vehicles,
+                                                           strict=True)):
+        _, _, predict, inverse = scheme.transition(M, Cs, Ks, h[..., None], dt[..., None])
+        free[:, s, :dofs, :3 * dofs] = predict[:, 2 * dofs:]
+        transfer[:, s, :dofs, :axles] = inverse @ np.swapaxes(W, 1, 2)
+    kept = {key: value for key, value in prepared.items() if key != "slots"}
+    return {**kept, "slots": (free, transfer), "h": h[:, 0], "dt": dt[:, 0]}
 
 
 def _packed_wheels(stepper, vehicles) -> np.ndarray:
@@ -67,12 +69,12 @@ def _kinematics(kinematics, n: int, B: int, A: int, J: int) -> tuple:
             flat if r_slope is None else r_slope, empty if kappa is None else kappa)
 
 
-def advance(stepper, prepared, state, ahead, ends, known, rounds, P0, kt, ct, dx, uplift,
-            vehicles, mass=None, accel=None):
+def advance(stepper, scheme, prepared, state, ahead, ends, known, rounds, P0, kt, ct, dx,
+            uplift, vehicles, mass=None, accel=None):
     """The chunk's steps of ``BatchStep.step``, each as that one: ``ahead`` and ``ends`` the
     axles' kinematics at t_{n+θ} and at the grid's t_{n+1} of every step of the chunk (its
     steps first), ``known`` the forces at the chunk's first t_n, ``rounds`` the fixed point's
-    (rounds, mask) of every step; ``prepared`` packed (``pack``), the rest as
+    (rounds, mask) of every step; ``prepared`` packed (``pack``) for ``scheme``, the rest as
     ``BatchStep.step``. Returns the states after each step, (n, B, 3, J) and per slot
     (n, B, 3d), the forces at the grid's t_{n+1} and at t_{n+θ} (n, B, A) each, and the
     iterations (n, B)."""
@@ -89,13 +91,14 @@ def advance(stepper, prepared, state, ahead, ends, known, rounds, P0, kt, ct, dx
     convective = np.zeros(A, np.bool_) if masses is None else masses.convective
     flags = np.array([ahead[1] is not None, masses is not None, bool(convective.any())])
     operator, gamma = prepared["beam"]
-    main, rates, transfer = prepared["slots"]
+    free, transfer = prepared["slots"]
     beams = np.empty((n, B, 3, J))
     states = np.empty((n, *packed.shape))
     grid, forces = np.empty((n, B, A)), np.empty((n, B, A))
     iterations = np.empty((n, B), np.int64)
-    inputs = (beam, packed, operator, gamma, main, rates, transfer,
-              _packed_wheels(stepper, vehicles), dofs, starts, widths, prepared["rhs"],
+    inputs = (beam, packed, operator, gamma, free, transfer, _packed_wheels(stepper, vehicles),
+              dofs, starts, widths, prepared["h"], prepared["dt"],
+              np.array([scheme.theta, scheme.beta, scheme.gamma]), prepared["rhs"],
               prepared["inverse"], prepared["flexibility"], prepared["scaled"], prepared["a"],
               prepared["b"], prepared["bh2"][:, 0], prepared["gh"][:, 0], P0, kt, ct,
               float(dx), uplift, np.zeros((B, A)) if mass is None else mass,
@@ -169,49 +172,62 @@ def _mass_acceleration(psi, dpsi, kappa, v, accel, q, q_rate, q_acc, convective,
 
 
 @compiled
-def _chunk(beam, slots, operator, gamma, main, rates, transfer, wheels, dofs, starts, widths,
-           rhs0, inverse, flexibility, scaled, a, b, bh2, gh, P0, kt, ct, dx, uplift, mass,
-           accel, convective, flags, ahead, ends, known, rounds, iterative, max_iterations,
-           beams_out, slots_out, grid_out, forces_out, iterations_out):
+def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, widths, h, dt,
+           scheme, rhs0, inverse, flexibility, scaled, a, b, bh2, gh, P0, kt, ct, dx, uplift,
+           mass, accel, convective, flags, ahead, ends, known, rounds, iterative,
+           max_iterations, beams_out, slots_out, grid_out, forces_out, iterations_out):
     """``advance``'s steps, scenario by scenario: into the five outputs."""
     has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
+    theta, beta, gamma_ = scheme[0], scheme[1], scheme[2]
     n, B, J, A, S = rounds.shape[0], beam.shape[0], beam.shape[2], P0.shape[1], len(dofs)
     rows = operator.shape[1] - 3                  # the modes' predicted rows
     slot_of, within = np.empty(A, np.int64), np.empty(A, np.int64)
     for s in range(S):
         for w in range(widths[s]):
             slot_of[starts[s] + w], within[starts[s] + w] = s, w
-    q, free = np.empty((3, J)), np.empty((rows + 3, J))
-    u, moved = np.empty(slots.shape[1:]), np.empty((S, main.shape[2]))
+    d_max = free.shape[2]
+    q, modes = np.empty((3, J)), np.empty((rows + 3, J))
+    u = np.empty(slots.shape[1:])
+    free_acceleration = np.empty((S, d_max))                  # ẍ_θ under f = 0
+    predicted, predicted_rate = np.empty((S, d_max)), np.empty((S, d_max))
     rhs, forces, deck, trial = np.empty(A), np.empty(A), np.empty(A), np.empty(A)
     c0, c1, c2, modal = np.empty(A), np.empty(A), np.empty(A), np.empty(J)
     grid = np.empty(A)
     for i in range(B):
         q[:], u[:], grid[:] = beam[i], slots[i], known[i]
+        hi, dti = h[i], dt[i]
         for j in range(n):
             psi, dpsi, v, r, r_slope, kappa = (ahead[0][j, i], ahead[1][j, i], ahead[2][j, i],
                                                ahead[3][j, i], ahead[4][j, i], ahead[5][j, i])
-            # the free steps of the modes and the slots (f = 0)
+            # the free steps of the modes (f = 0), and the vehicles' state at t_{n+θ} under
+            # f = 0 (eqs 19–21: predicted, then corrected by βh² ẍ_θ and γh ẍ_θ)
             for k in range(rows + 3):
                 for m in range(J):
-                    free[k, m] = (operator[i, k, 0, m] * q[0, m] + operator[i, k, 1, m] * q[1, m]
-                                  + operator[i, k, 2, m] * q[2, m])
+                    modes[k, m] = (operator[i, k, 0, m] * q[0, m]
+                                   + operator[i, k, 1, m] * q[1, m]
+                                   + operator[i, k, 2, m] * q[2, m])
             for s in range(S):
-                matrix, state, size = main[i, s], u[s], 3 * dofs[s]
-                for k in range(widths[s] + size):
-                    moved[s, k] = _rowdot(matrix, k, state, size)
+                d = dofs[s]
+                for k in range(d):
+                    g = _rowdot(free[i, s], k, u[s], 3 * d)
+                    x0, v0, a0 = u[s, k], u[s, d + k], u[s, 2 * d + k]
+                    free_acceleration[s, k] = g
+                    predicted[s, k] = (x0 + hi * v0 + hi * hi * (0.5 - beta) * a0
+                                       + beta * hi * hi * g)
+                    predicted_rate[s, k] = v0 + hi * (1 - gamma_) * a0 + gamma_ * hi * g
             # the contact system's right-hand side under F = P0 (eq 15)
             for x in range(A):
                 s, w = slot_of[x], within[x]
-                value = rhs0[i, x] + kt[i, x] * (r[x] + _dot(psi[x], free[0]) - moved[s, w])
+                wheel = _rowdot(wheels[i, s], w, predicted[s], dofs[s])
+                value = rhs0[i, x] + kt[i, x] * (r[x] + _dot(psi[x], modes[0]) - wheel)
                 if has_rates:
-                    wheel_rate = _rowdot(rates[i, s], w, u[s], 3 * dofs[s])
-                    value += ct[i, x] * (v[x] * (r_slope[x] + _dot(dpsi[x], free[0]))
-                                         + _dot(psi[x], free[1]) - wheel_rate)
+                    wheel_rate = _rowdot(wheels[i, s], w, predicted_rate[s], dofs[s])
+                    value += ct[i, x] * (v[x] * (r_slope[x] + _dot(dpsi[x], modes[0]))
+                                         + _dot(psi[x], modes[1]) - wheel_rate)
                 if has_masses:
                     value += mass[i, x] * _mass_acceleration(
-                        psi[x], dpsi[x], kappa[x], v[x], accel[i, x], free[0], free[1],
-                        free[2], convective[x], has_convective)
+                        psi[x], dpsi[x], kappa[x], v[x], accel[i, x], modes[0], modes[1],
+                        modes[2], convective[x], has_convective)
                 rhs[x] = value
                 # the deck's part's coefficients (batched_step._deck_coefficients)
                 c0[x], c1[x], c2[x] = a[i, x], b[i, x] * v[x] if has_rates else 0.0, 0.0
@@ -252,14 +268,19 @@ def _chunk(beam, slots, operator, gamma, main, rates, transfer, wheels, dofs, st
             for m in range(J):
                 load = _dot(psi[:, m], forces) / dx
                 for k in range(3):
-                    q[k, m] = free[rows + k, m] + gamma[i, k, m] * load
+                    q[k, m] = modes[rows + k, m] + gamma[i, k, m] * load
             for s in range(S):
-                for k in range(3 * dofs[s]):
-                    total = moved[s, widths[s] + k]
+                d, first = dofs[s], starts[s]
+                for k in range(d):
+                    accelerated = free_acceleration[s, k]
                     for w in range(widths[s]):
-                        total += transfer[i, s, k, w] * (forces[starts[s] + w]
-                                                         - P0[i, starts[s] + w])
-                    u[s, k] = total
+                        accelerated += transfer[i, s, k, w] * (forces[first + w]
+                                                               - P0[i, first + w])
+                    x0, v0, a0 = u[s, k], u[s, d + k], u[s, 2 * d + k]
+                    a1 = (1 - 1 / theta) * a0 + accelerated / theta
+                    u[s, k] = x0 + dti * v0 + dti * dti * (0.5 - beta) * a0 + beta * dti * dti * a1
+                    u[s, d + k] = v0 + dti * (1 - gamma_) * a0 + gamma_ * dti * a1
+                    u[s, 2 * d + k] = a1
             _axle_forces(i, ends, j, q, u, P0, kt, ct, mass, accel, uplift, wheels, dofs,
                          slot_of, within, convective, flags, grid)
             beams_out[j, i], slots_out[j, i], grid_out[j, i] = q, u, grid

@@ -745,14 +745,22 @@ class _Recorder:
         out["moving"][steps] = deck.dynamic_bound(self.acceleration[steps])
         inertia = (st.mu * deck.dx)[None] * np.einsum("sbj,jk->sbk", self.acceleration[steps],
                                                       deck.reaction_shapes)
-        ok = live[..., None]
         both = axle_reactions(beam, x[..., None, :], np.stack([forces, loads], axis=-2))
-        dynamic_reactions = both[..., 0, :] + inertia
-        np.maximum(out["shear"], np.where(ok, np.abs(dynamic_reactions), 0.0).max(axis=0),
-                   out=out["shear"])
-        for key, reactions in (("reaction", dynamic_reactions),
-                               ("static_reaction", both[..., 1, :])):
-            np.maximum(out[key], np.where(ok, reactions, -np.inf).max(axis=0), out=out[key])
+        _track_reactions(out, live, both[..., 0, :] + inertia, both[..., 1, :])
+
+    def _compiled_bounds(self, steps: slice, x, loads, weights, peaks, live, out: dict
+                         ) -> np.ndarray:
+        """``_bounds`` and ``_response_bounds`` of the simple span without watched nodes, in
+        one compiled pass (``batched_deck_kernel.sweep_bounds``): returns the moment bounds
+        (S, B, sets) and writes the responses' bounds and reactions into ``out``."""
+        st, deck = self.st, self.deck
+        upper, dynamic, static, moving, forced, loaded = self.fields.sweep_bounds(
+            deck, x, weights, loads, self.sets, peaks, self.modal[steps],
+            self.acceleration[steps], st.m, self.scale, st.mu[:, 0] * deck.dx)
+        out["dynamic"][steps], out["static"][steps], out["moving"][steps] = (dynamic, static,
+                                                                             moving)
+        _track_reactions(out, live, forced, loaded)
+        return upper
 
     def responses(self, bounds: dict, t: np.ndarray, live: np.ndarray) -> dict:
         """Per scenario (B,): the largest downward deflection and the static loads', the
@@ -796,9 +804,13 @@ class _Recorder:
             x, loads = self._loads(s, b)                                  # (S, B, A, ·)
             weights = self.beam.point_weights(x)
             peaks = self._static_peaks_bound(s, b) if self.envelopes else None
-            upper, watched = self._bounds(steps, x, loads, weights, peaks)
-            self._response_bounds(steps, x, loads[..., 1], weights, peaks, live[steps],
-                                  responses)
+            if self.fields is not None and not len(self.watch):
+                upper, watched = self._compiled_bounds(steps, x, loads, weights, peaks,
+                                                       live[steps], responses), None
+            else:
+                upper, watched = self._bounds(steps, x, loads, weights, peaks)
+                self._response_bounds(steps, x, loads[..., 1], weights, peaks, live[steps],
+                                      responses)
             uppers.append(upper)
             if self.mid is not None:
                 mids.append(watched[:, :, 0, :2])
@@ -909,6 +921,18 @@ class _Recorder:
                              tuple(more["static_reaction"][b]), self.forces[:n, b], spans,
                              supports))
         return out
+
+
+def _track_reactions(out: dict, live: np.ndarray, dynamic: np.ndarray, static: np.ndarray
+                     ) -> None:
+    """Into ``out`` (``_Recorder._sweep``'s): the running largest |reaction| ("shear"),
+    reaction and static loads' reaction per scenario and support over the steps ``live``
+    (S, B) of the reactions (S, B, supports) of the tyre forces with the deck's inertia and
+    of the static loads."""
+    ok = live[..., None]
+    np.maximum(out["shear"], np.where(ok, np.abs(dynamic), 0.0).max(axis=0), out=out["shear"])
+    for key, reactions in (("reaction", dynamic), ("static_reaction", static)):
+        np.maximum(out[key], np.where(ok, reactions, -np.inf).max(axis=0), out=out[key])
 
 
 def _deck_maximum(values, times, nodes) -> tuple[float, float, int]:

@@ -215,3 +215,104 @@ def loaded_maxima(coordinates, i, wl, wr, loads, shapes, x, span, local, field_b
                 top = max(top, moment[p, k])
             statics[row, 0, k - 1] = max(top, 0.0)
     return value, node, upper, statics
+
+
+def sweep_bounds(deck, x, weights, loads, sets, peaks, modal, acceleration, factors, scale,
+                 inertia):
+    """``row_bounds`` of the (S, B) rows of a chunk of steps, shaped (S, B, ·) as the NumPy
+    path's: the moment bounds (S, B, sets), the deflection and |acceleration| bounds (S, B)
+    and the reactions (S, B, supports) of the tyre forces with the deck's inertia and of the
+    static loads; ``peaks`` (2, S, B) or None."""
+    beam = deck.beam
+    S, B = x.shape[:2]
+
+    def rows(a):
+        return np.ascontiguousarray(a).reshape(S * B, *a.shape[2:])
+
+    out = row_bounds(rows(x), *(rows(w) for w in weights), rows(loads), sets,
+                     np.zeros((2, 0)) if peaks is None else
+                     np.ascontiguousarray(peaks).reshape(2, S * B),
+                     rows(modal), rows(acceleration), factors, scale, inertia, deck.peaks,
+                     deck.reaction_shapes, beam.reaction_influence, beam.span_m, beam.dx_m,
+                     beam.elements, SUPPORT_ROUNDING * beam.span_m, deck.local,
+                     deck.field_bound)
+    return tuple(part.reshape(S, B, *part.shape[1:]) for part in out)
+
+
+@compiled
+def row_bounds(x, i, wl, wr, loads, sets, peaks, modal, acceleration, factors, scale, inertia,
+               heights, reaction_shapes, reactions, span, dx, elements, margin, local,
+               field_bound):
+    """The cheap bounds of each (step, scenario) row of the maxima search on the simple span
+    (``_Recorder._bounds`` and ``_response_bounds`` without watched nodes), B scenarios to a
+    step: per row the moment bound of each of the first ``sets`` load sets (rows, sets), the
+    bounds of EI times the downward deflection of the tyre forces and of the static loads
+    and of the |acceleration| (rows,) each, and the supports' reactions of the tyre forces
+    with the deck's inertia and of the static loads (rows, supports) each.
+
+    x, i, wl, wr (rows, A): the axles' positions and point weights; loads (rows, A, K): the
+    tyre forces, the static loads, …; peaks (2, rows) the static peaks' bounds (0 × 0
+    without); modal, acceleration (rows, J); per scenario factors (B, J) (the moment
+    factors m), scale (B,) (EI) and inertia (B,) (μΔx); heights (n,) the deflection peaks h
+    per unknown (``Deck.peaks``); reaction_shapes (J, supports) and reactions (supports,
+    N + 1) (``Beam.reaction_influence``)."""
+    rows, A = x.shape
+    B, J, H = len(scale), modal.shape[1], reactions.shape[0]
+    with_peaks = peaks.shape[1] == rows
+    upper = np.empty((rows, sets))
+    dynamic, static, moving = np.empty(rows), np.empty(rows), np.empty(rows)
+    dynamic_reactions, static_reactions = np.empty((rows, H)), np.empty((rows, H))
+    own = np.empty(A)
+    for row in range(rows):
+        b = row % B
+        for a in range(A):
+            on = x[row, a] >= 0 and x[row, a] <= span
+            own[a] = x[row, a] * (span - x[row, a]) / span + local if on else 0.0
+        # moments (SineDeck.static_bound, with the peaks; moment_bound on the tyre forces)
+        for k in range(sets):
+            total = 0.0
+            for a in range(A):
+                total += own[a] * abs(loads[row, a, k])
+            if with_peaks:
+                spread = 0.0
+                for a in range(A):
+                    spread += own[a] * abs(loads[row, a, k] - loads[row, a, 1])
+                total = min(total, peaks[0, row] + spread)
+            upper[row, k] = total
+        modal_sum, modal_scaled, accelerated = 0.0, 0.0, 0.0
+        for j in range(J):
+            modal_sum += abs(modal[row, j])
+            modal_scaled += abs(modal[row, j] / factors[b, j])
+            accelerated += abs(acceleration[row, j])
+        upper[row, 0] += field_bound * modal_sum
+        # deflections (Deck.deflection_bound, with the peaks), the |acceleration|
+        at_static, at_dynamic, at_change = 0.0, 0.0, 0.0
+        for a in range(A):
+            h = wl[row, a] * heights[i[row, a]] + wr[row, a] * heights[i[row, a] + 1]
+            at_static += abs(loads[row, a, 1]) * h
+            at_dynamic += abs(loads[row, a, 0]) * h
+            at_change += abs(loads[row, a, 0] - loads[row, a, 1]) * h
+        if with_peaks:
+            at_static = min(at_static, peaks[1, row])
+            at_dynamic = min(at_dynamic, peaks[1, row] + at_change)
+        dynamic[row] = at_dynamic / scale[b] + field_bound * modal_scaled
+        static[row] = at_static / scale[b]
+        moving[row] = field_bound * accelerated
+        # reactions (Beam.reaction_weights, as element_at places a point)
+        for s in range(H):
+            deck_inertia = 0.0
+            for j in range(J):
+                deck_inertia += acceleration[row, j] * reaction_shapes[j, s]
+            by_forces, by_loads = 0.0, 0.0
+            for a in range(A):
+                inside = x[row, a] >= -margin and x[row, a] <= span + margin
+                scaled = min(max(x[row, a], 0.0), span) / dx if inside else 0.0
+                node = min(max(np.floor(scaled), 0.0), elements - 1)
+                xi = scaled - node
+                left, right = (1 - xi, xi) if inside else (0.0, 0.0)
+                weight = left * reactions[s, int(node)] + right * reactions[s, int(node) + 1]
+                by_forces += weight * loads[row, a, 0]
+                by_loads += weight * loads[row, a, 1]
+            dynamic_reactions[row, s] = by_forces + inertia[b] * deck_inertia
+            static_reactions[row, s] = by_loads
+    return upper, dynamic, static, moving, dynamic_reactions, static_reactions

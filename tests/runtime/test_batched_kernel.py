@@ -71,7 +71,11 @@ def assert_agree(ours, theirs):
 @settings(max_examples=examples(10), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(batches())
 def test_compiled_step_equals_the_numpy_step(batch):
-    assert_agree(simulate_batch(batch, backend="numba"), simulate_batch(batch))
+    """With the mid-span histories (a watched node: the NumPy bounds) and without (on the
+    simple span the compiled bounds)."""
+    for midspan in (True, False):
+        assert_agree(simulate_batch(batch, backend="numba", midspan=midspan),
+                     simulate_batch(batch, midspan=midspan))
 
 
 @settings(max_examples=examples(4), deadline=None, suppress_health_check=[HealthCheck.too_slow])

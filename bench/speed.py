@@ -29,7 +29,7 @@ from pathlib import Path
 
 from critical_speed import bench as critical_speed_bench
 from vbigen.runtime.batched import compiled_backend
-from vbigen.runtime.simulate import as_case, simulate
+from vbigen.runtime.simulate import as_case, simulate, simulate_many
 from vbigen.runtime.studies.paper import WORKERS, run_study
 
 REPEATS = 3
@@ -63,19 +63,30 @@ def timed(case):
 
 def study(workers: int) -> None:
     backends = ["numpy"] + (["numba"] if compiled_backend() == "numba" else [])
-    timings = {}
+    timings, dafs = {}, {}
     for backend in backends:
         with tempfile.TemporaryDirectory() as scratch:
-            t = run_study(scratch, quick=False, workers=workers, progress=False,
-                          echo=lambda _text: None, backend=backend).timing
-        timings[backend] = t
+            done = run_study(scratch, quick=False, workers=workers, progress=False,
+                             echo=lambda _text: None, backend=backend)
+        t = timings[backend] = done.timing
+        dafs[backend] = {row["run_id"]: row["daf"] for row in done.rows}
         per_step_us = t.simulate_s * t.workers / t.scenario_steps * 1e6
         print(f"\nvbigen study paper (full grid, {t.workers} workers, {backend} step): wall "
               f"{t.wall_s:.1f} s, {t.runs_total} runs, {t.scenario_steps} scenario-steps, "
               f"{per_step_us:.2f} µs of worker time per scenario-step")
     if len(timings) == 2:
-        print(f"the compiled step's study against the NumPy step's, this run: "
-              f"{timings['numpy'].wall_s / timings['numba'].wall_s:.2f}× less wall time")
+        numpy_, numba_ = dafs["numpy"], dafs["numba"]
+        largest = max(abs(numba_[key] / numpy_[key] - 1) for key in numpy_)
+        print(f"the compiled study against the NumPy one, this run: "
+              f"{timings['numpy'].wall_s / timings['numba'].wall_s:.2f}× less wall time; "
+              f"largest relative DAF difference over the {len(numpy_)} runs {largest:.1e}")
+
+
+def warm_up() -> None:
+    """Compile the Numba backend (or load its cache) before anything is timed."""
+    if compiled_backend() == "numba":
+        case = as_case(files("vbigen.runtime").joinpath("default_case.toml"))
+        simulate_many([case.with_method("batched")], midspan=False)
 
 
 def main() -> None:
@@ -83,6 +94,7 @@ def main() -> None:
     parser.add_argument("--skip-study", action="store_true", help="leave out the study")
     parser.add_argument("--workers", type=int, default=WORKERS, help="the study's workers")
     args = parser.parse_args()
+    warm_up()
     critical_speed_bench("smooth", full=False)
     one_crossing()
     if not args.skip_study:

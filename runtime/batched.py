@@ -22,6 +22,7 @@ whole batch of parameter sets at once. Each scenario keeps its own time grid
 changes.
 
 This module prepares the inputs, asks the deck and the roads where the axles are, and records.
+Its arithmetic runs on NumPy or compiled with Numba (``BACKENDS``), which agree to rounding.
 """
 
 from __future__ import annotations
@@ -265,8 +266,9 @@ class _Roads:
 
 
 BACKENDS = ("numpy", "numba")
-"""How the batched step runs: NumPy calls over the batch, or the same step compiled with
-Numba (``batched_step_kernel``), scenario by scenario, where Numba is installed."""
+"""How the batched solver runs: NumPy calls over the batch, or the same arithmetic compiled
+with Numba where it is installed: the step (``batched_step_kernel``), the modes at the axles
+and, on the simple span, the maxima search's bounds and exact fields (``batched_deck_kernel``)."""
 
 
 def compiled_backend() -> str:

@@ -399,7 +399,8 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
     record = _Recorder(st, deck, beam, B, st.P0.shape[1], steps, midspan,
                        np.array([deck.deflection_scale(s.beam) for s in systems]),
                        compiled=backend == "numba")
-    record(0, state[0][None], forces[None], k0[0], np.zeros((1, B), int))
+    record(0, state[0][None], forces[None], modal_loads(forces[None], k0[0]),
+           np.zeros((1, B), int))
     dts = np.stack([step_lengths(t) for t in st.times])
     dt, prepared = np.full((B, 1), np.nan), None
     first = 1
@@ -429,7 +430,7 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
         if backend == "numba":
             from .batched_step_kernel import advance
 
-            beams, slots, kept_forces, ahead_forces, kept_iterations = advance(
+            beams, slots, kept_forces, loads, ahead_forces, kept_iterations = advance(
                 stepper, scheme, prepared, state, ahead, ends, forces, rounds, cur.P0, cur.kt,
                 cur.ct, beam.dx_m, cur.uplift, cur.vehicles, cur.mass, travel)
             for j in range(n):
@@ -450,13 +451,20 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
                 for kept, slot in zip(slots, state[1], strict=True):
                     kept[j] = slot
             kept_forces = forces_now((beams, slots), ends)  # at the grid's t_{n+1}, at once
+            loads = modal_loads(kept_forces, ends[0])
         forces = kept_forces[-1]
-        record(first, beams, kept_forces, ends[0], kept_iterations)
+        record(first, beams, kept_forces, loads, kept_iterations)
         first = chunk.stop
         if progress is not None:
             progress(len(chunk))
     return [assemble(system, peaks, dt_rule=case.dt_rule, solver="batched")
             for peaks, system, case in zip(record.peaks(), systems, cases, strict=True)]
+
+
+def modal_loads(forces: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    """Σ_a F_a ψ_aj (N) of the forces (..., A) with the modes at the axles ψ (..., A, J): the
+    modal loads times Δx."""
+    return np.matmul(forces[..., None, :], psi)[..., 0, :]
 
 
 def _settled(iterations, forces, x, t, alive, systems) -> None:
@@ -552,14 +560,13 @@ class _Recorder:
         self.rows = slice(None) if len(rows) == len(self.st.steps) else rows
         self.moment_factor, self.static_factor = self.st.m[rows], self.static_part[rows]
 
-    def __call__(self, first, beam, forces, psi, iterations):
+    def __call__(self, first, beam, forces, loads, iterations):
         """Keep the steps from ``first`` on of the running scenarios: ``beam`` their [q, q̇, q̈]
-        (K, B, 3, J), ``forces`` (K, B, A) with the modes at the axles ψ (K, B, A, J), and
-        ``iterations`` (K, B)."""
+        (K, B, 3, J), ``forces`` (K, B, A) with their modal loads Σ_a F_a ψ_aj (K, B, J,
+        ``modal_loads``), and ``iterations`` (K, B)."""
         steps, rows, q = slice(first, first + len(beam)), self.rows, beam[:, :, 0]
         self.acceleration[steps, rows] = beam[:, :, 2]
-        self.modal[steps, rows] = self.moment_factor * (
-            q + np.matmul(forces[..., None, :], psi)[..., 0, :] * self.static_factor)
+        self.modal[steps, rows] = self.moment_factor * (q + loads * self.static_factor)
         self.forces[steps, rows] = forces
         self.iterations[steps, rows] = iterations
         if self.deflection is not None:

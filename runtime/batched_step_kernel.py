@@ -76,7 +76,8 @@ def advance(stepper, scheme, prepared, state, ahead, ends, known, rounds, P0, kt
     steps first), ``known`` the forces at the chunk's first t_n, ``rounds`` the fixed point's
     (rounds, mask) of every step; ``prepared`` packed (``pack``) for ``scheme``, the rest as
     ``BatchStep.step``. Returns the states after each step, (n, B, 3, J) and per slot
-    (n, B, 3d), the forces at the grid's t_{n+1} and at t_{n+θ} (n, B, A) each, and the
+    (n, B, 3d), the forces at the grid's t_{n+1} (n, B, A) with their modal loads
+    Σ_a F_a ψ_aj (n, B, J, ``batched.modal_loads``), the forces at t_{n+θ} (n, B, A) and the
     iterations (n, B)."""
     beam, slots = state
     n, (B, _, J) = len(rounds[0]), beam.shape
@@ -95,7 +96,7 @@ def advance(stepper, scheme, prepared, state, ahead, ends, known, rounds, P0, kt
     beams = np.empty((n, B, 3, J))
     states = np.empty((n, *packed.shape))
     grid, forces = np.empty((n, B, A)), np.empty((n, B, A))
-    iterations = np.empty((n, B), np.int64)
+    loads, iterations = np.empty((n, B, J)), np.empty((n, B), np.int64)
     inputs = (beam, packed, operator, gamma, free, transfer, _packed_wheels(stepper, vehicles),
               dofs, starts, widths, prepared["h"], prepared["dt"],
               np.array([scheme.theta, scheme.beta, scheme.gamma]), prepared["rhs"],
@@ -105,8 +106,8 @@ def advance(stepper, scheme, prepared, state, ahead, ends, known, rounds, P0, kt
               np.zeros((B, A)) if accel is None else accel, convective, flags,
               _kinematics(ahead, n, B, A, J), _kinematics(ends, n, B, A, J), known,
               rounds[0].astype(np.int64), rounds[1], batched_step.MAX_ACTIVE_SET_ITERATIONS)
-    _chunk(*_contiguous(inputs), beams, states, grid, forces, iterations)
-    return (beams, [states[..., s, :3 * d] for s, d in enumerate(dofs)], grid, forces,
+    _chunk(*_contiguous(inputs), beams, states, grid, loads, forces, iterations)
+    return (beams, [states[..., s, :3 * d] for s, d in enumerate(dofs)], grid, loads, forces,
             iterations)
 
 
@@ -175,8 +176,9 @@ def _mass_acceleration(psi, dpsi, kappa, v, accel, q, q_rate, q_acc, convective,
 def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, widths, h, dt,
            scheme, rhs0, inverse, flexibility, scaled, a, b, bh2, gh, P0, kt, ct, dx, uplift,
            mass, accel, convective, flags, ahead, ends, known, rounds, iterative,
-           max_iterations, beams_out, slots_out, grid_out, forces_out, iterations_out):
-    """``advance``'s steps, scenario by scenario: into the five outputs."""
+           max_iterations, beams_out, slots_out, grid_out, loads_out, forces_out,
+           iterations_out):
+    """``advance``'s steps, scenario by scenario: into the six outputs."""
     has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
     theta, beta, gamma_ = scheme[0], scheme[1], scheme[2]
     n, B, J, A, S = rounds.shape[0], beam.shape[0], beam.shape[2], P0.shape[1], len(dofs)
@@ -283,6 +285,8 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
                     u[s, 2 * d + k] = a1
             _axle_forces(i, ends, j, q, u, P0, kt, ct, mass, accel, uplift, wheels, dofs,
                          slot_of, within, convective, flags, grid)
+            for m in range(J):
+                loads_out[j, i, m] = _dot(ends[0][j, i, :, m], grid)
             beams_out[j, i], slots_out[j, i], grid_out[j, i] = q, u, grid
             forces_out[j, i], iterations_out[j, i] = forces, iterations
 

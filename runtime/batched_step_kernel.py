@@ -4,12 +4,14 @@ is paid per tiny matrix. Optional: it runs where Numba is installed
 (``batched.compiled_backend``), and the NumPy step stays the reference it is tested against
 (equal within rounding).
 
-Per scenario and step, as ``BatchStep.step``: the free steps of the modes and the vehicle slots
-(s' = Φ s), the tyre forces at t_{n+θ} by the fixed point preconditioned with the vehicles'
-exact part or, where it may not be used or a tyre that may lift off pulls, by the exact primal
-active set from the contact set at t_n; then s' += Γ f, and the forces at t_{n+1}. The
-vehicle slots are packed side by side (``pack``): each slot's matrices in the top-left corner
-of arrays of the largest slot's size. Forces in N, displacements in m, SI units.
+Per scenario and step, as ``BatchStep.step``: the free steps of the modes (s' = Φ s) and the
+vehicles' state at t_{n+θ} under f = 0, the tyre forces at t_{n+θ} by the fixed point
+preconditioned with the vehicles' exact part or, where it may not be used or a tyre that may
+lift off pulls, by the exact primal active set from the contact set at t_n; then the modes'
+s' += Γ f, the vehicles' new state by the scheme's formulas (their effective form, ``pack``),
+and the forces at t_{n+1} with their modal loads. The vehicle slots are packed side by side:
+each slot's matrices in the top-left corner of arrays of the largest slot's size. Forces in
+N, displacements in m, SI units.
 """
 
 from __future__ import annotations
@@ -34,7 +36,9 @@ def pack(stepper, prepared: dict, scheme, h, dt, vehicles) -> dict:
     the tyre forces A⁻¹ Wᵀ (d × axles), each (B, slots, rows, columns) with slot s in the
     corner of its own size (zeros elsewhere); the scheme's θ, β, γ and each scenario's h = θΔt
     and Δt (s) beside. Displacements and velocities follow from ẍ_θ by the scheme's explicit
-    formulas (eqs 20–24), d multiply-adds each, where the transition's product costs 3d."""
+    formulas (eqs 20–24), d multiply-adds each, where the transition's product costs 3d. The
+    transition is computed again here (``prepare`` keeps only the NumPy step's products), once
+    per step length."""
     B, S = h.shape[0], len(stepper.slots)
     d = max(dofs for dofs, _ in stepper.slots)
     A = max(axles for _, axles in stepper.slots)
@@ -323,9 +327,7 @@ def _active_set(i, psi, dpsi, kappa, contact, scaled, flexibility, a, c0, c1, c2
     A, J = len(rhs), len(scaled[i])
     active = np.empty(A, np.bool_)
     for x in range(A):
-        active[x] = contact[x] > 0
-    for x in range(A):
-        active[x] = active[x] or not uplift[i, x]
+        active[x] = contact[x] > 0 or not uplift[i, x]
     # the contact system's matrix Z (batched_step.contact_forces)
     spread = np.empty((J, A))
     for m in range(J):

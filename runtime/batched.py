@@ -432,7 +432,7 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
 
             beams, slots, kept_forces, loads, ahead_forces, kept_iterations = advance(
                 stepper, scheme, prepared, state, ahead, ends, forces, rounds, cur.P0, cur.kt,
-                cur.ct, beam.dx_m, cur.uplift, cur.vehicles, cur.mass, travel)
+                cur.ct, beam.dx_m, cur.uplift, cur.mass, travel)
             for j in range(n):
                 _settled(kept_iterations[j], ahead_forces[j], ahead_x[j], ahead_t[:, j], alive,
                          systems)

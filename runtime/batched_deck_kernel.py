@@ -19,6 +19,18 @@ from .bridge import SUPPORT_ROUNDING
 
 compiled = numba.njit(cache=True, nogil=True)
 """Compiled once and cached on disk; IEEE arithmetic in the order written."""
+inlined = numba.njit(cache=True, nogil=True, inline="always")
+"""The small helpers, inlined where they are called."""
+
+
+@inlined
+def _element_at(x, span, dx, elements, margin):
+    """``Beam.element_at`` of one point: its element's left node n, ξ = (x − x_n)/Δx and
+    whether x is on [0, L] to ``margin`` (off it n = 0 and ξ = 0)."""
+    inside = x >= -margin and x <= span + margin
+    scaled = min(max(x, 0.0), span) / dx if inside else 0.0
+    node = min(max(np.floor(scaled), 0.0), elements - 1)
+    return int(node), scaled - node, inside
 
 
 def at_points(deck, x_m: np.ndarray, slopes: bool, curvatures: bool = False):
@@ -45,11 +57,8 @@ def _interpolated(x, table, span, dx, elements, margin):
     J = table.shape[1] // 2
     value, rise = np.empty((len(x), J)), np.empty((len(x), J))
     for k in range(len(x)):
-        inside = x[k] >= -margin and x[k] <= span + margin
-        scaled = min(max(x[k], 0.0), span) / dx if inside else 0.0
-        node = min(max(np.floor(scaled), 0.0), elements - 1)
-        xi = scaled - node
-        row = int(node) if inside else elements
+        node, xi, inside = _element_at(x[k], span, dx, elements, margin)
+        row = node if inside else elements
         for j in range(J):
             rise[k, j] = table[row, J + j]
             value[k, j] = rise[k, j] * xi + table[row, j]
@@ -262,7 +271,7 @@ def row_bounds(x, i, wl, wr, loads, sets, peaks, modal, acceleration, factors, s
     upper = np.empty((rows, sets))
     dynamic, static, moving = np.empty(rows), np.empty(rows), np.empty(rows)
     dynamic_reactions, static_reactions = np.empty((rows, H)), np.empty((rows, H))
-    own = np.empty(A)
+    own, lefts, rights, nodes = np.empty(A), np.empty(A), np.empty(A), np.empty(A, np.int64)
     for row in range(rows):
         b = row % B
         for a in range(A):
@@ -298,19 +307,17 @@ def row_bounds(x, i, wl, wr, loads, sets, peaks, modal, acceleration, factors, s
         dynamic[row] = at_dynamic / scale[b] + field_bound * modal_scaled
         static[row] = at_static / scale[b]
         moving[row] = field_bound * accelerated
-        # reactions (Beam.reaction_weights, as element_at places a point)
+        # reactions (Beam.reaction_weights): each axle placed once, then every support
+        for a in range(A):
+            nodes[a], xi, inside = _element_at(x[row, a], span, dx, elements, margin)
+            lefts[a], rights[a] = (1 - xi, xi) if inside else (0.0, 0.0)
         for s in range(H):
             deck_inertia = 0.0
             for j in range(J):
                 deck_inertia += acceleration[row, j] * reaction_shapes[j, s]
             by_forces, by_loads = 0.0, 0.0
             for a in range(A):
-                inside = x[row, a] >= -margin and x[row, a] <= span + margin
-                scaled = min(max(x[row, a], 0.0), span) / dx if inside else 0.0
-                node = min(max(np.floor(scaled), 0.0), elements - 1)
-                xi = scaled - node
-                left, right = (1 - xi, xi) if inside else (0.0, 0.0)
-                weight = left * reactions[s, int(node)] + right * reactions[s, int(node) + 1]
+                weight = lefts[a] * reactions[s, nodes[a]] + rights[a] * reactions[s, nodes[a] + 1]
                 by_forces += weight * loads[row, a, 0]
                 by_loads += weight * loads[row, a, 1]
             dynamic_reactions[row, s] = by_forces + inertia[b] * deck_inertia

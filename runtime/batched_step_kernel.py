@@ -33,34 +33,25 @@ def pack(stepper, prepared: dict, scheme, h, dt, vehicles) -> dict:
     """``prepared`` (``BatchStep.prepare``) with the vehicles' step in its effective form for
     the kernel, in place of the slots' transitions: per slot the accelerations at t_{n+θ}
     under f = 0, ẍ_θ = R s (d × 3d, ``Scheme.transition``'s prediction), and the response to
-    the tyre forces A⁻¹ Wᵀ (d × axles), each (B, slots, rows, columns) with slot s in the
-    corner of its own size (zeros elsewhere); the scheme's θ, β, γ and each scenario's h = θΔt
-    and Δt (s) beside. Displacements and velocities follow from ẍ_θ by the scheme's explicit
-    formulas (eqs 20–24), d multiply-adds each, where the transition's product costs 3d. The
-    transition is computed again here (``prepare`` keeps only the NumPy step's products), once
-    per step length."""
+    the tyre forces A⁻¹ Wᵀ (d × axles) and the wheel map W (axles × d), each (B, slots,
+    rows, columns) with slot s in the corner of its own size (zeros elsewhere); each
+    scenario's h = θΔt and Δt (s) beside. Displacements and velocities follow from ẍ_θ by
+    the scheme's explicit formulas (eqs 20–24), d multiply-adds each, where the transition's
+    product costs 3d. The transition is computed again here (``prepare`` keeps only the NumPy
+    step's products), once per step length."""
     B, S = h.shape[0], len(stepper.slots)
     d = max(dofs for dofs, _ in stepper.slots)
     A = max(axles for _, axles in stepper.slots)
     free, transfer = np.zeros((B, S, d, 3 * d)), np.zeros((B, S, d, A))
+    wheels = np.zeros((B, S, A, d))
     for s, ((dofs, axles), (M, Cs, Ks, W)) in enumerate(zip(stepper.slots, vehicles,
                                                            strict=True)):
         _, _, predict, inverse = scheme.transition(M, Cs, Ks, h[..., None], dt[..., None])
         free[:, s, :dofs, :3 * dofs] = predict[:, 2 * dofs:]
         transfer[:, s, :dofs, :axles] = inverse @ np.swapaxes(W, 1, 2)
+        wheels[:, s, :axles, :dofs] = W
     kept = {key: value for key, value in prepared.items() if key != "slots"}
-    return {**kept, "slots": (free, transfer), "h": h[:, 0], "dt": dt[:, 0]}
-
-
-def _packed_wheels(stepper, vehicles) -> np.ndarray:
-    """Each slot's wheel map W (B, axles, DOFs), packed as ``pack``'s: (B, slots, A, d)."""
-    B = vehicles[0][3].shape[0]
-    d = max(dofs for dofs, _ in stepper.slots)
-    A = max(axles for _, axles in stepper.slots)
-    out = np.zeros((B, len(stepper.slots), A, d))
-    for s, ((dofs, axles), (*_, W)) in enumerate(zip(stepper.slots, vehicles, strict=True)):
-        out[:, s, :axles, :dofs] = W
-    return out
+    return {**kept, "slots": (free, transfer, wheels), "h": h[:, 0], "dt": dt[:, 0]}
 
 
 def _kinematics(kinematics, n: int, B: int, A: int, J: int) -> tuple:
@@ -74,7 +65,7 @@ def _kinematics(kinematics, n: int, B: int, A: int, J: int) -> tuple:
 
 
 def advance(stepper, scheme, prepared, state, ahead, ends, known, rounds, P0, kt, ct, dx,
-            uplift, vehicles, mass=None, accel=None):
+            uplift, mass=None, accel=None):
     """The chunk's steps of ``BatchStep.step``, each as that one: ``ahead`` and ``ends`` the
     axles' kinematics at t_{n+θ} and at the grid's t_{n+1} of every step of the chunk (its
     steps first), ``known`` the forces at the chunk's first t_n, ``rounds`` the fixed point's
@@ -96,13 +87,13 @@ def advance(stepper, scheme, prepared, state, ahead, ends, known, rounds, P0, kt
     convective = np.zeros(A, np.bool_) if masses is None else masses.convective
     flags = np.array([ahead[1] is not None, masses is not None, bool(convective.any())])
     operator, gamma = prepared["beam"]
-    free, transfer = prepared["slots"]
+    free, transfer, wheels = prepared["slots"]
     beams = np.empty((n, B, 3, J))
     states = np.empty((n, *packed.shape))
     grid, forces = np.empty((n, B, A)), np.empty((n, B, A))
     loads, iterations = np.empty((n, B, J)), np.empty((n, B), np.int64)
-    inputs = (beam, packed, operator, gamma, free, transfer, _packed_wheels(stepper, vehicles),
-              dofs, starts, widths, prepared["h"], prepared["dt"],
+    inputs = (beam, packed, operator, gamma, free, transfer, wheels, dofs, starts, widths,
+              prepared["h"], prepared["dt"],
               np.array([scheme.theta, scheme.beta, scheme.gamma]), prepared["rhs"],
               prepared["inverse"], prepared["flexibility"], prepared["scaled"], prepared["a"],
               prepared["b"], prepared["bh2"][:, 0], prepared["gh"][:, 0], P0, kt, ct,

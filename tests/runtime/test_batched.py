@@ -377,3 +377,18 @@ def test_bad_solver_keys_are_refused(solver, field):
                         "vehicles": [{"model": "sprung-mass", "speed": 20.0}],
                         "solver": solver})
     assert error.value.field == field
+
+
+def test_backends_are_named_and_numba_is_refused_where_missing(monkeypatch):
+    """Checked on every machine, with or without Numba (its absence is pretended)."""
+    case = case_from_dict({"bridge": {"preset": "paper-15", "elements": 20},
+                           "vehicles": [{"model": "sprung-mass", "speed": 20.0}],
+                           "solver": {"steps_per_crossing": 100}})
+    with pytest.raises(InputError) as error:
+        simulate_batch([case], backend="fortran")
+    assert error.value.field == "backend" and "numpy, numba" in str(error.value)
+    monkeypatch.setattr(batched_module.importlib.util, "find_spec", lambda name: None)
+    assert batched_module.compiled_backend() == "numpy"
+    with pytest.raises(InputError) as error:
+        simulate_batch([case], backend="numba")
+    assert "vbigen[fast]" in str(error.value)

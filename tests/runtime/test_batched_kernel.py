@@ -18,7 +18,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from profiles import examples
 from test_batched import assert_same_results, batches
-from vbigen.modelgen.errors import InputError
 from vbigen.runtime import batched as batched_module
 from vbigen.runtime import batched_step
 from vbigen.runtime.batched import simulate_batch
@@ -125,20 +124,6 @@ def test_a_failed_step_is_reported_as_by_the_numpy_step(monkeypatch):
             simulate_batch([case], backend=backend)
         messages.append(str(failure.value))
     assert messages[0] == messages[1]
-
-
-def test_backends_are_named_and_numba_is_refused_where_missing(monkeypatch):
-    case = case_from_dict({"bridge": {"preset": "paper-15", "elements": 20},
-                           "vehicles": [{"model": "sprung-mass", "speed": 20.0}],
-                           "solver": {"steps_per_crossing": 100}})
-    with pytest.raises(InputError) as error:
-        simulate_batch([case], backend="fortran")
-    assert error.value.field == "backend" and "numpy, numba" in str(error.value)
-    monkeypatch.setattr(batched_module.importlib.util, "find_spec", lambda name: None)
-    assert batched_module.compiled_backend() == "numpy"
-    with pytest.raises(InputError) as error:
-        simulate_batch([case], backend="numba")
-    assert "vbigen[fast]" in str(error.value)
 
 
 @pytest.mark.parametrize("preset", ["paper-25", "two-span-25"])

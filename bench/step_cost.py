@@ -12,7 +12,8 @@ scenario; without mid-span histories for the study's, as its chunks run), this c
 table gives the best of ``--repeats`` per scenario-step, the default case's whole time and the
 ratio old/new. Where Numba is installed, this checkout's batches also run with the compiled
 step (``backend`` "numba", its compilation cached by a first run), and a second table gives
-its cost against the NumPy step's, in the same rounds.
+its cost against the NumPy step's, in the same rounds; where ``--old`` has the compiled step
+too, a third table gives the old compiled step's cost against this one's.
 """
 
 from __future__ import annotations
@@ -94,6 +95,9 @@ def main() -> None:
     if compiled_backend() == "numba":
         runs.append(("compiled", HERE, "numba"))
         run(HERE, "default", "numba")  # compiles, or loads the cache
+        if args.old and (args.old / "runtime" / "batched_step_kernel.py").exists():
+            runs.append(("old compiled", args.old.resolve(), "numba"))
+            run(args.old.resolve(), "default", "numba")
     best: dict = {}
     for _ in range(args.repeats):
         for which in BATCHES:
@@ -132,6 +136,13 @@ def main() -> None:
         print(f"{which:>8} {cost(numpy_):>11.2f} {cost(numba_):>11.2f} "
               f"{numpy_['seconds']:>10.3f} {numba_['seconds']:>10.3f} "
               f"{numpy_['seconds'] / numba_['seconds']:>12.2f}")
+    if ("study", "old compiled") not in best:
+        return
+    print(f"\n{'batch':>8} {'old Numba (µs)':>15} {'new Numba (µs)':>15} {'old/new':>8}")
+    for which in BATCHES:
+        old, new = best[(which, "old compiled")], best[(which, "compiled")]
+        print(f"{which:>8} {cost(old):>15.2f} {cost(new):>15.2f} "
+              f"{old['seconds'] / new['seconds']:>8.2f}")
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ from . import batched_step
 from .batched_deck import Deck, SineDeck, deck_for, local_moment_factor
 from .batched_step import BatchStep
 from .blas import one_blas_thread
+from .bridge import SUPPORT_ROUNDING
 from .case import BRIDGE_KEYS, Case
 from .coupling import CoupledSystem
 from .events import travel_to_x_m
@@ -250,6 +251,8 @@ class _Roads:
         for b, s in enumerate(systems):
             groups.setdefault(s.event.road, []).append(b)
         self.groups = [(road, np.array(b)) for road, b in groups.items()]
+        #: every profile level everywhere (r = r' = 0)
+        self.level = all(road.level_until_m == math.inf for road, _ in self.groups)
 
     def __call__(self, x: np.ndarray, slope: bool = True):
         """r and r' (None unless ``slope``) at positions x (..., B, A), the scenario axis second
@@ -360,6 +363,7 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
         from . import batched_deck_kernel
 
         at_points = partial(batched_deck_kernel.at_points, deck)
+        geometry = (beam.span_m, beam.dx_m, beam.elements, SUPPORT_ROUNDING * beam.span_m)
     else:
         at_points = deck.at_points
 
@@ -419,25 +423,41 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
             prepared = _prepared(stepper, prepared, changed, scheme, scheme.theta * dt, dt,
                                  beam.dx_m, cur, backend)
         chunk = range(first, _chunk_stop(dts, first, steps))
+        n = len(chunk)
         ahead_t = cur.times[:, first - 1:chunk.stop - 1] + scheme.theta * dt  # t_{n+θ}
         # at t_{n+θ} and at the grid's t_{n+1}, in one call
-        both, both_x = kinematics(np.concatenate([ahead_t, cur.times[:, first:chunk.stop]],
-                                                 axis=1).T[..., None])
-        n = len(chunk)
-        ahead, ends, ahead_x = at(both, slice(None, n)), at(both, slice(n, None)), both_x[:n]
-        rounds = batched_step.fixed_point_rounds(
-            prepared, ahead, None if st.masses is None else (st.masses, cur.mass, travel))
+        both_t = np.concatenate([ahead_t, cur.times[:, first:chunk.stop]], axis=1).T[..., None]
         if backend == "numba":
-            from .batched_step_kernel import advance
+            from .batched_step_kernel import Motion, advance
 
-            beams, slots, kept_forces, loads, ahead_forces, kept_iterations = advance(
-                stepper, scheme, prepared, state, ahead, ends, forces, rounds, cur.P0, cur.kt,
-                cur.ct, beam.dx_m, cur.uplift, cur.mass, travel)
-            for j in range(n):
-                _settled(kept_iterations[j], ahead_forces[j], ahead_x[j], ahead_t[:, j], alive,
-                         systems)
-            state = (beams[-1], [slot[-1] for slot in slots])
+            both_x = record.kernel.positions(
+                both_t.ravel(), np.tile(np.arange(len(alive)), 2 * n), cur.front0,
+                cur.speed0, cur.accel, cur.offset, cur.sign, cur.span[:, 0]
+            ).reshape(2 * n, len(alive), -1)
+            if roads.level:
+                road = np.zeros((4, n, *cur.P0.shape))
+            else:
+                r, r_slope = roads(both_x, slope=st.rates)
+                r_slope = np.zeros_like(r) if r_slope is None else r_slope
+                road = (r[:n], r_slope[:n], r[n:], r_slope[n:])
+            motion = Motion(cur.times[:, first - 1:chunk.stop], (both_x[:n], both_x[n:]),
+                            cur.speed0, cur.accel, cur.sign,
+                            (deck.interpolation, deck.curvature_interpolation),
+                            geometry, road, st.rates)
+            state, ahead_forces, kept_iterations = advance(
+                stepper, scheme, prepared, state, motion, forces, cur.P0, cur.kt, cur.ct,
+                beam.dx_m, cur.uplift, cur.mass, travel, record.kept_by_kernel(first, alive))
+            if kept_iterations.max() > batched_step.MAX_ACTIVE_SET_ITERATIONS:
+                for j in range(n):
+                    _settled(kept_iterations[j], ahead_forces[j], both_x[j], ahead_t[:, j],
+                             alive, systems)
+            forces = record.forces[chunk.stop - 1, alive]
         else:
+            both, both_x = kinematics(both_t)
+            ahead, ends = at(both, slice(None, n)), at(both, slice(n, None))
+            ahead_x = both_x[:n]
+            rounds = batched_step.fixed_point_rounds(
+                prepared, ahead, None if st.masses is None else (st.masses, cur.mass, travel))
             beams = np.empty((n, *state[0].shape))
             slots = [np.empty((n, *slot.shape)) for slot in state[1]]
             kept_iterations = np.empty((n, len(alive)), int)
@@ -451,9 +471,9 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
                 for kept, slot in zip(slots, state[1], strict=True):
                     kept[j] = slot
             kept_forces = forces_now((beams, slots), ends)  # at the grid's t_{n+1}, at once
-            loads = modal_loads(kept_forces, ends[0])
-        forces = kept_forces[-1]
-        record(first, beams, kept_forces, loads, kept_iterations)
+            forces = kept_forces[-1]
+            record(first, beams, kept_forces, modal_loads(kept_forces, ends[0]),
+                   kept_iterations)
         first = chunk.stop
         if progress is not None:
             progress(len(chunk))
@@ -521,15 +541,18 @@ class _Recorder:
 
     def __init__(self, st: _Stack, deck: Deck, beam, B: int, A: int, steps: int,
                  midspan: bool, scale: np.ndarray, compiled: bool = False):
-        """``scale``: each scenario's ``Deck.deflection_scale``; ``compiled``: the simple
-        span's exact fields from ``batched_deck_kernel`` (Numba)."""
+        """``scale``: each scenario's ``Deck.deflection_scale``; ``compiled``: the axles'
+        positions and point weights and the simple span's exact fields from
+        ``batched_deck_kernel`` (Numba)."""
         self.st, self.deck, self.beam = st, deck, beam
         self.scale = scale
-        self.fields = None
-        if compiled and isinstance(deck, SineDeck):
+        self.kernel = self.fields = None
+        if compiled:
             from . import batched_deck_kernel
 
-            self.fields = batched_deck_kernel
+            self.kernel = batched_deck_kernel
+            if isinstance(deck, SineDeck):
+                self.fields = batched_deck_kernel
         self.mid = midspan_unknown(beam) if midspan else None
         #: the supports that are unknowns (rigid interior ones, elastic ones), by index
         self.supports = [s for s, u in enumerate(beam.support_unknowns) if u is not None]
@@ -572,9 +595,37 @@ class _Recorder:
         if self.deflection is not None:
             self.deflection[steps, rows] = self.deck.at_node(q, self.mid)
 
+    def kept_by_kernel(self, first: int, rows: np.ndarray):
+        """Where the compiled step (``batched_step_kernel.Record``) keeps the steps from
+        ``first`` on of the running scenarios ``rows`` (indices of the batch), as
+        ``__call__``."""
+        from .batched_step_kernel import Record
+
+        return Record(first, rows, self.modal, self.acceleration, self.forces,
+                      self.iterations, self.deflection, self.moment_factor, self.static_factor,
+                      None if self.mid is None else self.deck.shapes[self.mid])
+
     def _positions(self, s, b):
         """The axles' x (m) at steps s of scenarios b (arrays of one shape): (..., A)."""
-        return self.st.positions_m(self.st.times[b, s][..., None], b)
+        st = self.st
+        if self.kernel is None:
+            return st.positions_m(st.times[b, s][..., None], b)
+        rows = np.broadcast_to(b, np.shape(s))
+        return self.kernel.positions(
+            np.ascontiguousarray(st.times[b, s]).ravel(), np.ascontiguousarray(rows).ravel(),
+            st.front0, st.speed0, st.accel, st.offset, st.sign, st.span[:, 0]
+        ).reshape(*np.shape(s), -1)
+
+    def _weights(self, x):
+        """``Beam.point_weights`` of the axles' positions x (..., A)."""
+        if self.kernel is None:
+            return self.beam.point_weights(x)
+        beam, layout = self.beam, self.beam.layout
+        points = np.ascontiguousarray(x).reshape(-1, x.shape[-1])
+        weights = self.kernel.point_weights(
+            points, beam.moving_nodes, layout.first, layout.last, layout.n, beam.span_m,
+            beam.dx_m, beam.elements, SUPPORT_ROUNDING * beam.span_m)
+        return tuple(w.reshape(x.shape) for w in weights)
 
     def _loads(self, s, b):
         """Positions (..., A) and the load sets (..., A, K) of steps s of scenarios b: the tyre
@@ -615,7 +666,7 @@ class _Recorder:
         moment's best value and node, its upper bound over every node, and each static set's
         maximum: (rows, R) each, (rows, R, K − 1)."""
         x, loads = self._loads(s, b)
-        i, wl, wr = self.beam.point_weights(x)
+        i, wl, wr = self._weights(x)
         deck, sets = self.deck, loads[..., :self.sets]
         if self.fields is not None:
             return self.fields.loaded_maxima(self.modal[s, b], i, wl, wr, sets,
@@ -705,7 +756,7 @@ class _Recorder:
         deck, forces = self.deck, self.forces[s, b]
         x = self._positions(s, b)
         dynamic = self.modal[s, b] / self.st.m[b]                 # q_j − q_s,j
-        i, wl, wr = self.beam.point_weights(x)
+        i, wl, wr = self._weights(x)
         if self.fields is not None:
             return self.fields.deflection_maxima(i, wl, wr, forces, dynamic, self.scale[b],
                                                  deck.shapes, deck.x, deck.span, deck.dx)
@@ -716,7 +767,7 @@ class _Recorder:
     def _static_deflection_at(self, s, b):
         """The static loads' downward deflection maximum and node at steps s of scenarios b."""
         deck = self.deck
-        i, wl, wr = self.beam.point_weights(self._positions(s, b))
+        i, wl, wr = self._weights(self._positions(s, b))
         if self.fields is not None:
             return self.fields.deflection_maxima(i, wl, wr, self.st.P0[b],
                                                  np.zeros((len(b), deck.modes)),
@@ -811,7 +862,7 @@ class _Recorder:
             s, b = np.broadcast_to(np.arange(a, a + n)[:, None], (n, B)), \
                 np.broadcast_to(np.arange(B), (n, B))
             x, loads = self._loads(s, b)                                  # (S, B, A, ·)
-            weights = self.beam.point_weights(x)
+            weights = self._weights(x)
             peaks = self._static_peaks_bound(s, b) if self.envelopes else None
             if self.fields is not None and not len(self.watch):
                 upper, watched = self._compiled_bounds(steps, x, loads, weights, peaks,
@@ -866,7 +917,7 @@ class _Recorder:
         found = []
         for start in range(0, len(s), ROWS // 4):  # rows of every node each
             ss, bb = s[start:start + ROWS // 4], b[start:start + ROWS // 4]
-            i, wl, wr = self.beam.point_weights(self._positions(ss, bb))
+            i, wl, wr = self._weights(self._positions(ss, bb))
             found.append((ss, bb, *self._moment_field_maxima(ss, bb, i, wl, wr)))
         if found:
             ss, bb, peak, peak_node = (np.concatenate(p) for p in zip(*found, strict=True))

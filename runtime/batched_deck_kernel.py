@@ -24,7 +24,7 @@ inlined = numba.njit(cache=True, nogil=True, inline="always")
 
 
 @inlined
-def _element_at(x, span, dx, elements, margin):
+def element_at(x, span, dx, elements, margin):
     """``Beam.element_at`` of one point: its element's left node n, ξ = (x − x_n)/Δx and
     whether x is on [0, L] to ``margin`` (off it n = 0 and ξ = 0)."""
     inside = x >= -margin and x <= span + margin
@@ -50,6 +50,44 @@ def at_points(deck, x_m: np.ndarray, slopes: bool, curvatures: bool = False):
 
 
 @compiled
+def positions(t, b, front0, speed0, accel, offset, sign, span):
+    """``batched._Stack.positions_m`` of rows of (time t (s), scenario b): every axle's x (m)
+    from its vehicle's front-axle travel x0 + v t + a t²/2 less its offset, along its travel
+    (sign ±1) on a span L (B,); in the NumPy path's order. (rows, A)."""
+    rows, A = len(t), front0.shape[1]
+    x = np.empty((rows, A))
+    for row in range(rows):
+        k, time = b[row], t[row]
+        for a in range(A):
+            front = front0[k, a] + speed0[k, a] * time
+            front = front + 0.5 * accel[k, a] * time * time
+            x[row, a] = (1 - sign[k, a]) / 2 * span[k] + sign[k, a] * (front - offset[k, a])
+    return x
+
+
+@compiled
+def point_weights(x, moves, first, last, unknowns, span, dx, elements, margin):
+    """``Beam.point_weights`` of points x (rows, A): the unknown i left of each and the
+    weights on i and i + 1, a node that does not move (``moves`` (N + 1,) False) carrying
+    none; zero off [0, L] to ``margin``. (rows, A) each."""
+    rows, A = x.shape
+    index, left, right = np.empty((rows, A), np.int64), np.empty((rows, A)), np.empty((rows, A))
+    for row in range(rows):
+        for a in range(A):
+            node, xi, inside = element_at(x[row, a], span, dx, elements, margin)
+            w_node = 1 - xi if inside and moves[node] else 0.0
+            w_next = xi if inside and moves[node + 1] else 0.0
+            index[row, a] = min(max(node - first, 0), unknowns - 2)
+            if node < first:
+                left[row, a], right[row, a] = w_next, 0.0
+            elif node + 1 > last:
+                left[row, a], right[row, a] = 0.0, w_node
+            else:
+                left[row, a], right[row, a] = w_node, w_next
+    return index, left, right
+
+
+@compiled
 def _interpolated(x, table, span, dx, elements, margin):
     """Each point's row of an interpolation table (``Deck._interpolation``: values at the
     element's left node, then their rise to the right one; row ``elements`` zero, for points
@@ -57,7 +95,7 @@ def _interpolated(x, table, span, dx, elements, margin):
     J = table.shape[1] // 2
     value, rise = np.empty((len(x), J)), np.empty((len(x), J))
     for k in range(len(x)):
-        node, xi, inside = _element_at(x[k], span, dx, elements, margin)
+        node, xi, inside = element_at(x[k], span, dx, elements, margin)
         row = node if inside else elements
         for j in range(J):
             rise[k, j] = table[row, J + j]
@@ -309,7 +347,7 @@ def row_bounds(x, i, wl, wr, loads, sets, peaks, modal, acceleration, factors, s
         moving[row] = field_bound * accelerated
         # reactions (Beam.reaction_weights): each axle placed once, then every support
         for a in range(A):
-            nodes[a], xi, inside = _element_at(x[row, a], span, dx, elements, margin)
+            nodes[a], xi, inside = element_at(x[row, a], span, dx, elements, margin)
             lefts[a], rights[a] = (1 - xi, xi) if inside else (0.0, 0.0)
         for s in range(H):
             deck_inertia = 0.0

@@ -20,6 +20,8 @@ import numba
 import numpy as np
 
 from . import batched_step
+from .batched_deck_kernel import element_at
+from .batched_step import FIXED_POINT_MAX_CONTRACTION, FIXED_POINT_RTOL
 
 compiled = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 """Compiled once and cached on disk; sums may be reassociated and multiply-adds fused
@@ -54,28 +56,17 @@ def pack(stepper, prepared: dict, scheme, h, dt, vehicles) -> dict:
     return {**kept, "slots": (free, transfer, wheels), "h": h[:, 0], "dt": dt[:, 0]}
 
 
-def _kinematics(kinematics, n: int, B: int, A: int, J: int) -> tuple:
-    """(ψ, ψ', v, r, r', κ) with zeros for the parts that are None (the kernel's flags say
-    which are read), each with its chunk's step axis first."""
-    psi, dpsi, v, r, r_slope, kappa = kinematics
-    empty = np.zeros((n, B, A, J))
-    flat = np.zeros((n, B, A))
-    return (psi, empty if dpsi is None else dpsi, flat if v is None else v, r,
-            flat if r_slope is None else r_slope, empty if kappa is None else kappa)
-
-
-def advance(stepper, scheme, prepared, state, ahead, ends, known, rounds, P0, kt, ct, dx,
-            uplift, mass=None, accel=None):
-    """The chunk's steps of ``BatchStep.step``, each as that one: ``ahead`` and ``ends`` the
-    axles' kinematics at t_{n+θ} and at the grid's t_{n+1} of every step of the chunk (its
-    steps first), ``known`` the forces at the chunk's first t_n, ``rounds`` the fixed point's
-    (rounds, mask) of every step; ``prepared`` packed (``pack``) for ``scheme``, the rest as
-    ``BatchStep.step``. Returns the states after each step, (n, B, 3, J) and per slot
-    (n, B, 3d), the forces at the grid's t_{n+1} (n, B, A) with their modal loads
-    Σ_a F_a ψ_aj (n, B, J, ``batched.modal_loads``), the forces at t_{n+θ} (n, B, A) and the
-    iterations (n, B)."""
+def advance(stepper, scheme, prepared, state, motion, known, P0, kt, ct, dx, uplift,
+            mass, accel, record: Record):
+    """The chunk's steps of ``BatchStep.step``, each as that one, with the axles' kinematics
+    at t_{n+θ} and at the grid's t_{n+1} and the fixed point's rounds
+    (``batched_step.fixed_point_rounds``) computed in the kernel from ``motion`` (``Motion``),
+    and every step recorded into ``record``; ``known`` the forces at the chunk's first t_n;
+    ``prepared`` packed (``pack``) for ``scheme``, the rest as ``BatchStep.step``. Returns the
+    state after the chunk, (B, 3, J) and per slot (B, 3d), and the forces at t_{n+θ}
+    (n, B, A) with the contact set's iterations (n, B) of every step."""
     beam, slots = state
-    n, (B, _, J) = len(rounds[0]), beam.shape
+    n, B = motion.times.shape[1] - 1, beam.shape[0]
     A = stepper.n_axles
     dofs = np.array([dofs for dofs, _ in stepper.slots], np.int64)
     starts = np.array([part.start for part in stepper.axles], np.int64)
@@ -83,27 +74,71 @@ def advance(stepper, scheme, prepared, state, ahead, ends, known, rounds, P0, kt
     packed = np.zeros((B, len(slots), 3 * int(dofs.max())))
     for s, slot in enumerate(slots):
         packed[:, s, :slot.shape[1]] = slot
+    beam = beam.copy()
     masses = stepper.masses
     convective = np.zeros(A, np.bool_) if masses is None else masses.convective
-    flags = np.array([ahead[1] is not None, masses is not None, bool(convective.any())])
+    flags = np.array([motion.rates, masses is not None, bool(convective.any())])
     operator, gamma = prepared["beam"]
     free, transfer, wheels = prepared["slots"]
-    beams = np.empty((n, B, 3, J))
-    states = np.empty((n, *packed.shape))
-    grid, forces = np.empty((n, B, A)), np.empty((n, B, A))
-    loads, iterations = np.empty((n, B, J)), np.empty((n, B), np.int64)
+    forces, iterations = np.empty((n, B, A)), np.empty((n, B), np.int64)
     inputs = (beam, packed, operator, gamma, free, transfer, wheels, dofs, starts, widths,
               prepared["h"], prepared["dt"],
               np.array([scheme.theta, scheme.beta, scheme.gamma]), prepared["rhs"],
-              prepared["inverse"], prepared["flexibility"], prepared["scaled"], prepared["a"],
-              prepared["b"], prepared["bh2"][:, 0], prepared["gh"][:, 0], P0, kt, ct,
-              float(dx), uplift, np.zeros((B, A)) if mass is None else mass,
+              prepared["inverse"], prepared["inverse_norm"], prepared["flexibility"],
+              prepared["scaled"], prepared["a"], prepared["b"], prepared["bh2"][:, 0],
+              prepared["gh"][:, 0], P0, kt, ct, float(dx), uplift,
+              np.zeros((B, A)) if mass is None else mass,
               np.zeros((B, A)) if accel is None else accel, convective, flags,
-              _kinematics(ahead, n, B, A, J), _kinematics(ends, n, B, A, J), known,
-              rounds[0].astype(np.int64), rounds[1], batched_step.MAX_ACTIVE_SET_ITERATIONS)
-    _chunk(*_contiguous(inputs), beams, states, grid, loads, forces, iterations)
-    return (beams, [states[..., s, :3 * d] for s, d in enumerate(dofs)], grid, loads, forces,
-            iterations)
+              motion.arrays(), known, batched_step.MAX_ACTIVE_SET_ITERATIONS)
+    _chunk(*_contiguous(inputs), record.arrays(), forces, iterations)
+    return (beam, [packed[:, s, :3 * d] for s, d in enumerate(dofs)]), forces, iterations
+
+
+class Record:
+    """Where the kernel keeps each step (``batched._Recorder``): from step ``first`` on, of
+    the running scenarios (``rows`` (B,), their indices in the whole batch), r = m ⊙ (q −
+    q_s) into ``modal`` with the running scenarios' moment ``factors`` m and static parts
+    (``static``: 1/(Δx k), so that q − q_s = q + Σ_a ψ_aj F_a static_j), q̈ into
+    ``acceleration``, the tyre forces at the grid's t_{n+1} and the contact set's
+    iterations, and Σ_j q_j Φ_j at mid-span (``shape``, its modes' values there) into
+    ``deflection`` where it is kept (else None)."""
+
+    def __init__(self, first, rows, modal, acceleration, forces, iterations, deflection,
+                 factors, static, shape):
+        self.first, self.rows = first, rows
+        self.into = (modal, acceleration, forces, iterations)
+        self.deflection, self.factors, self.static, self.shape = (deflection, factors, static,
+                                                                  shape)
+
+    def arrays(self) -> tuple:
+        """The kernel's ``record`` argument."""
+        kept = self.deflection is not None
+        return (self.first, np.ascontiguousarray(self.rows, np.int64), *self.into,
+                self.deflection if kept else np.zeros((1, 1)), kept,
+                np.ascontiguousarray(self.factors), np.ascontiguousarray(self.static),
+                np.zeros(self.factors.shape[1]) if self.shape is None else self.shape)
+
+
+class Motion:
+    """What the kernel needs to read the deck and the road at the axles over a chunk of n
+    steps: ``times`` (B, n + 1) each scenario's grid from the chunk's first t_n on, the axles'
+    x (m) at t_{n+θ} and at t_{n+1} (n, B, A each, ``batched_deck_kernel.positions``: the
+    element an axle is on decides its slope and curvature, so x is the NumPy path's to the
+    bit), their speed0 and accel along their travel and their sign (B, A), the deck's
+    interpolation tables (``Deck.interpolation``, ``Deck.curvature_interpolation``) and
+    geometry (span, Δx, elements, the support rounding margin, m) and the road's elevation
+    and slope at t_{n+θ} and t_{n+1} (n, B, A each; zero on a level road); ``rates`` whether
+    slopes and velocities are read."""
+
+    def __init__(self, times, x, speed0, accel, sign, tables, geometry, roads, rates: bool):
+        self.times, self.x, self.rates = times, x, rates
+        self.travel = (speed0, accel, sign)
+        self.tables, self.geometry, self.roads = tables, geometry, roads
+
+    def arrays(self) -> tuple:
+        """The kernel's ``motion`` argument."""
+        return (self.times, *self.x, *self.travel, *self.tables,
+                np.array(self.geometry, float), *self.roads)
 
 
 def _contiguous(inputs):
@@ -149,6 +184,15 @@ def _rowdot(matrix, k, vector, n):
 
 
 @inlined
+def _absdot(row, vector):
+    """Σ_k |row_k| vector_k."""
+    total = 0.0
+    for k in range(len(vector)):
+        total += abs(row[k]) * vector[k]
+    return total
+
+
+@inlined
 def _dot(row, vector):
     """Σ_k row_k vector_k."""
     total = 0.0
@@ -167,16 +211,42 @@ def _mass_acceleration(psi, dpsi, kappa, v, accel, q, q_rate, q_acc, convective,
     return a
 
 
+@inlined
+def _place(x_m, t, i, speed0, accel, sign, table, curvature_table, geometry, rates,
+           curvatures, psi, dpsi, kappa, velocity):
+    """Scenario i's axles at x (m) at time t (s): the modes ψ at them, their slopes ψ' (1/m)
+    and the curvature table's κ (where ``rates``, ``curvatures``) and dx/dt (m/s), into the
+    last four, as ``Deck.at_points`` and ``batched._Stack.velocities_m_s``."""
+    deck_span, dx, elements, margin = geometry[0], geometry[1], int(geometry[2]), geometry[3]
+    J = psi.shape[1]
+    for x in range(len(velocity)):
+        velocity[x] = sign[i, x] * (speed0[i, x] + accel[i, x] * t)
+        node, xi, inside = element_at(x_m[x], deck_span, dx, elements, margin)
+        row = node if inside else elements
+        for m in range(J):
+            rise = table[row, J + m]
+            psi[x, m] = rise * xi + table[row, m]
+            if rates:
+                dpsi[x, m] = rise / dx
+            if curvatures:
+                kappa[x, m] = curvature_table[row, J + m] * xi + curvature_table[row, m]
+
+
 @compiled
 def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, widths, h, dt,
-           scheme, rhs0, inverse, flexibility, scaled, a, b, bh2, gh, P0, kt, ct, dx, uplift,
-           mass, accel, convective, flags, ahead, ends, known, rounds, iterative,
-           max_iterations, beams_out, slots_out, grid_out, loads_out, forces_out,
-           iterations_out):
-    """``advance``'s steps, scenario by scenario: into the six outputs."""
+           scheme, rhs0, inverse, inverse_norm, flexibility, scaled, a, b, bh2, gh, P0, kt, ct,
+           dx, uplift, mass, accel, convective, flags, motion, known, max_iterations, record,
+           forces_out, iterations_out):
+    """``advance``'s steps, scenario by scenario: the state after them into ``beam`` and
+    ``slots``, each step into ``record`` (``Record``) and the forces at t_{n+θ} and
+    iterations into the last two."""
     has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
     theta, beta, gamma_ = scheme[0], scheme[1], scheme[2]
-    n, B, J, A, S = rounds.shape[0], beam.shape[0], beam.shape[2], P0.shape[1], len(dofs)
+    (times, x_ahead, x_end, speed0, travel, sign, table, curvature_table, geometry,
+     road_ahead, road_slope_ahead, road_end, road_slope_end) = motion
+    (first_step, batch_rows, modal_rec, acceleration_rec, forces_rec, iterations_rec,
+     deflection_rec, keep_deflection, factors, static, node_shape) = record
+    n, B, J, A, S = times.shape[1] - 1, beam.shape[0], beam.shape[2], P0.shape[1], len(dofs)
     rows = operator.shape[1] - 3                  # the modes' predicted rows
     slot_of, within = np.empty(A, np.int64), np.empty(A, np.int64)
     for s in range(S):
@@ -188,14 +258,20 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
     free_acceleration = np.empty((S, d_max))                  # ẍ_θ under f = 0
     predicted, predicted_rate = np.empty((S, d_max)), np.empty((S, d_max))
     rhs, forces, deck, trial = np.empty(A), np.empty(A), np.empty(A), np.empty(A)
-    c0, c1, c2, modal = np.empty(A), np.empty(A), np.empty(A), np.empty(J)
+    c0, c1, c2, modal, column = np.empty(A), np.empty(A), np.empty(A), np.empty(J), np.empty(J)
     grid = np.empty(A)
+    # the axles at t_{n+θ} and at t_{n+1}: the modes, their slopes and curvatures, dx/dt
+    psi, dpsi, kappa, v = np.empty((A, J)), np.zeros((A, J)), np.zeros((A, J)), np.empty(A)
+    psi_end, dpsi_end, kappa_end = np.empty((A, J)), np.zeros((A, J)), np.zeros((A, J))
+    v_end = np.empty(A)
+    log_tolerance = np.log(FIXED_POINT_RTOL)
     for i in range(B):
         q[:], u[:], grid[:] = beam[i], slots[i], known[i]
         hi, dti = h[i], dt[i]
         for j in range(n):
-            psi, dpsi, v, r, r_slope, kappa = (ahead[0][j, i], ahead[1][j, i], ahead[2][j, i],
-                                               ahead[3][j, i], ahead[4][j, i], ahead[5][j, i])
+            _place(x_ahead[j, i], times[i, j] + hi, i, speed0, travel, sign, table,
+                   curvature_table, geometry, has_rates, has_convective, psi, dpsi, kappa, v)
+            r, r_slope = road_ahead[j, i], road_slope_ahead[j, i]
             # the free steps of the modes (f = 0), and the vehicles' state at t_{n+θ} under
             # f = 0 (eqs 19–21: predicted, then corrected by βh² ẍ_θ and γh ẍ_θ)
             for k in range(rows + 3):
@@ -233,11 +309,29 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
                     if has_convective and convective[x]:
                         c1[x] += mass[i, x] * (2 * gh[i] * v[x] + bh2[i] * accel[i, x])
                         c2[x] = mass[i, x] * bh2[i] * v[x] * v[x]
+            # the fixed point's rounds from its bound ρ (batched_step.fixed_point_rounds)
+            for m in range(J):
+                total = 0.0
+                for x in range(A):
+                    total += abs(psi[x, m])
+                column[m] = total / scaled[i, m]
+            largest = 0.0
+            for x in range(A):
+                bound = abs(c0[x]) * _absdot(psi[x], column)
+                if has_rates:
+                    bound += abs(c1[x]) * _absdot(dpsi[x], column)
+                if has_convective:
+                    bound += abs(c2[x]) * _absdot(kappa[x], column)
+                largest = max(largest, bound)
+            contraction = inverse_norm[i] * largest
+            iterative = contraction <= FIXED_POINT_MAX_CONTRACTION
+            rounds = (int(np.ceil(log_tolerance / np.log(contraction))) - 1
+                      if iterative and contraction > 0.0 else 0)
             # the fixed point F ← V⁻¹ (rhs − D F) from F = V⁻¹ rhs
             inverse_i = inverse[i]
             for x in range(A):
                 forces[x] = _rowdot(inverse_i, x, rhs, A)
-            for _ in range(rounds[j, i]):
+            for _ in range(rounds):
                 modal[:] = 0.0
                 for x in range(A):
                     for m in range(J):
@@ -255,7 +349,7 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
                     trial[x] = _rowdot(inverse_i, x, deck, A)
                 forces[:] = trial
             iterations = 1
-            exact = not iterative[j, i]
+            exact = not iterative
             for x in range(A):
                 exact = exact or (uplift[i, x] and forces[x] <= 0)
             if exact:
@@ -278,23 +372,30 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
                     u[s, k] = x0 + dti * v0 + dti * dti * (0.5 - beta) * a0 + beta * dti * dti * a1
                     u[s, d + k] = v0 + dti * (1 - gamma_) * a0 + gamma_ * dti * a1
                     u[s, 2 * d + k] = a1
-            _axle_forces(i, ends, j, q, u, P0, kt, ct, mass, accel, uplift, wheels, dofs,
-                         slot_of, within, convective, flags, grid)
+            _place(x_end[j, i], times[i, j + 1], i, speed0, travel, sign, table,
+                   curvature_table, geometry, has_rates, has_convective, psi_end, dpsi_end,
+                   kappa_end, v_end)
+            _axle_forces(i, psi_end, dpsi_end, kappa_end, v_end, road_end[j, i],
+                         road_slope_end[j, i], q, u, P0, kt, ct, mass, accel, uplift, wheels,
+                         dofs, slot_of, within, convective, flags, grid)
+            step, row = first_step + j, batch_rows[i]
             for m in range(J):
-                loads_out[j, i, m] = _dot(ends[0][j, i, :, m], grid)
-            beams_out[j, i], slots_out[j, i], grid_out[j, i] = q, u, grid
+                load = _dot(psi_end[:, m], grid)
+                modal_rec[step, row, m] = factors[i, m] * (q[0, m] + load * static[i, m])
+                acceleration_rec[step, row, m] = q[2, m]
+            forces_rec[step, row], iterations_rec[step, row] = grid, iterations
+            if keep_deflection:
+                deflection_rec[step, row] = _dot(q[0], node_shape)
             forces_out[j, i], iterations_out[j, i] = forces, iterations
+        beam[i], slots[i] = q, u
 
 
 @inlined
-def _axle_forces(i, kinematics, j, q, u, P0, kt, ct, mass, accel, uplift, wheels, dofs,
-                 slot_of, within, convective, flags, out):
-    """``BatchStep.axle_forces`` of scenario i at the state (q, u) with the kinematics at
-    step j of the chunk: into ``out``."""
+def _axle_forces(i, psi, dpsi, kappa, v, r, r_slope, q, u, P0, kt, ct, mass, accel, uplift,
+                 wheels, dofs, slot_of, within, convective, flags, out):
+    """``BatchStep.axle_forces`` of scenario i at the state (q, u) with the axles' kinematics
+    (ψ, ψ', κ, dx/dt, road r and r'): into ``out``."""
     has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
-    psi, dpsi, v, r, r_slope, kappa = (kinematics[0][j, i], kinematics[1][j, i],
-                                       kinematics[2][j, i], kinematics[3][j, i],
-                                       kinematics[4][j, i], kinematics[5][j, i])
     for x in range(len(out)):
         s, w, d = slot_of[x], within[x], dofs[slot_of[x]]
         wheel = wheels[i, s]

@@ -142,3 +142,38 @@ def test_the_modes_at_the_axles_are_the_numpy_decks_bit_for_bit(preset):
     for ours, theirs in zip(batched_deck_kernel.at_points(deck, x, True, True),
                             deck.at_points(x, True, True), strict=True):
         assert ours.shape == theirs.shape and np.array_equal(ours, theirs)
+
+
+@pytest.mark.parametrize("preset", ["paper-25", "two-span-25"])
+def test_the_axles_positions_and_point_weights_are_numpys_bit_for_bit(preset):
+    """Both are elementwise arithmetic in the NumPy path's order: the same numbers for
+    vehicles travelling either way, accelerating or not, on and off the deck, at nodes,
+    supports and within their rounding margin."""
+    from vbigen.runtime import batched_deck_kernel
+    from vbigen.runtime.batched import _stack
+    from vbigen.runtime.batched_deck import deck_for
+    from vbigen.runtime.bridge import SUPPORT_ROUNDING
+    from vbigen.runtime.coupling import CoupledSystem
+
+    vehicles = [{"model": "paper-truck", "speed": 17.0, "x0": -12.0, "acceleration": 1.5},
+                {"model": "paper-truck", "speed": 11.0, "x0": -3.0, "direction": "left"}]
+    case = case_from_dict({"bridge": {"preset": preset, "elements": 40},
+                           "vehicles": vehicles})
+    system = CoupledSystem(case.beam, case.event, case.scheme, case.dt_s, case.uplift)
+    st = _stack([system], [case.time_axis_s()], deck_for(case.beam, 4))
+    t = np.linspace(0.0, 6.0, 2001)
+    b = np.zeros(len(t), int)
+    ours = batched_deck_kernel.positions(t, b, st.front0, st.speed0, st.accel, st.offset,
+                                         st.sign, st.span[:, 0])
+    theirs = st.positions_m(t[:, None], b)
+    assert np.array_equal(ours, theirs)
+    beam, span = case.beam, case.beam.span_m
+    x = np.concatenate([theirs.ravel(), np.arange(41) * span / 40,
+                        [span * (1 + 1e-10), -1e-10 * span, span * (1 + 1e-8), -span]])
+    x = x[:len(x) // 4 * 4].reshape(-1, 4)
+    layout = beam.layout
+    compiled = batched_deck_kernel.point_weights(
+        x, beam.moving_nodes, layout.first, layout.last, layout.n, span, beam.dx_m,
+        beam.elements, SUPPORT_ROUNDING * span)
+    for mine, numpy_ in zip(compiled, beam.point_weights(x), strict=True):
+        assert mine.shape == numpy_.shape and np.array_equal(mine, numpy_)

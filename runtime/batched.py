@@ -808,19 +808,33 @@ class _Recorder:
         both = axle_reactions(beam, x[..., None, :], np.stack([forces, loads], axis=-2))
         _track_reactions(out, live, both[..., 0, :] + inertia, both[..., 1, :])
 
-    def _compiled_bounds(self, steps: slice, x, loads, weights, peaks, live, out: dict
-                         ) -> np.ndarray:
-        """``_bounds`` and ``_response_bounds`` of the simple span without watched nodes, in
-        one compiled pass (``batched_deck_kernel.sweep_bounds``): returns the moment bounds
-        (S, B, sets) and writes the responses' bounds and reactions into ``out``."""
-        st, deck = self.st, self.deck
-        upper, dynamic, static, moving, forced, loaded = self.fields.sweep_bounds(
-            deck, x, weights, loads, self.sets, peaks, self.modal[steps],
-            self.acceleration[steps], st.m, self.scale, st.mu[:, 0] * deck.dx)
-        out["dynamic"][steps], out["static"][steps], out["moving"][steps] = (dynamic, static,
-                                                                             moving)
-        _track_reactions(out, live, forced, loaded)
-        return upper
+    def _compiled_sweep(self, live: np.ndarray):
+        """``_sweep`` of the simple span without watched nodes in one compiled pass
+        (``batched_deck_kernel.sweep``): the moment bounds and the responses' bounds and
+        reactions."""
+        st, deck, beam = self.st, self.deck, self.beam
+        peaks = None
+        if self.envelopes:  # each vehicle's static peaks, group by group side by side
+            group = np.zeros((len(self.envelopes), len(st.steps)), np.int64)
+            breaks, bounds = [], []
+            for vehicle, envelopes in enumerate(self.envelopes):
+                for columns, _, (own_breaks, own_bounds) in envelopes:
+                    group[vehicle, columns] = len(breaks)
+                    breaks.append(own_breaks)
+                    bounds.append(own_bounds)
+            fronts = np.array([np.argmax(st.vehicle == v) for v in range(len(group))],
+                              np.int64)
+            peaks = (fronts, group, np.cumsum([0] + [len(b) for b in breaks]),
+                     np.concatenate(breaks), np.concatenate(bounds, axis=1))
+        layout = beam.layout
+        upper, dynamic, static, moving, shear, reaction, static_reaction = self.fields.sweep(
+            deck, (beam.moving_nodes, layout.first, layout.last, layout.n),
+            np.ascontiguousarray(st.times), st.steps,
+            (st.front0, st.speed0, st.accel, st.offset, st.sign, st.span[:, 0]), self.forces,
+            st.P0, st.vehicle == 0, self.sets, peaks, self.modal, self.acceleration, st.m,
+            self.scale, st.mu[:, 0] * deck.dx)
+        return upper, {"dynamic": dynamic, "static": static, "moving": moving, "shear": shear,
+                       "reaction": reaction, "static_reaction": static_reaction}
 
     def responses(self, bounds: dict, t: np.ndarray, live: np.ndarray) -> dict:
         """Per scenario (B,): the largest downward deflection and the static loads', the
@@ -847,6 +861,10 @@ class _Recorder:
         (2, B, H), the earliest on a tie (the most hogging as the largest of −M); and the
         responses' bounds and reactions for ``responses``."""
         B, H, S = len(self.st.steps), len(self.supports), len(live)
+        if self.fields is not None and not len(self.watch):
+            upper, responses = self._compiled_sweep(live)
+            return upper, None, np.full((2, B, 0, self.load_sets), -np.inf), \
+                np.zeros((2, B, 0), int), responses
         size = max(1, ROWS // B)  # steps per chunk
         uppers, mids = [], []
         extremes = np.full((2, B, H, self.load_sets), -np.inf)
@@ -864,13 +882,9 @@ class _Recorder:
             x, loads = self._loads(s, b)                                  # (S, B, A, ·)
             weights = self._weights(x)
             peaks = self._static_peaks_bound(s, b) if self.envelopes else None
-            if self.fields is not None and not len(self.watch):
-                upper, watched = self._compiled_bounds(steps, x, loads, weights, peaks,
-                                                       live[steps], responses), None
-            else:
-                upper, watched = self._bounds(steps, x, loads, weights, peaks)
-                self._response_bounds(steps, x, loads[..., 1], weights, peaks, live[steps],
-                                      responses)
+            upper, watched = self._bounds(steps, x, loads, weights, peaks)
+            self._response_bounds(steps, x, loads[..., 1], weights, peaks, live[steps],
+                                  responses)
             uppers.append(upper)
             if self.mid is not None:
                 mids.append(watched[:, :, 0, :2])

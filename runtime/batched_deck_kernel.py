@@ -49,41 +49,53 @@ def at_points(deck, x_m: np.ndarray, slopes: bool, curvatures: bool = False):
     return (psi.reshape(shape), (rise / beam.dx_m).reshape(shape) if slopes else None, kappa)
 
 
+@inlined
+def _position(t, k, a, front0, speed0, accel, offset, sign, span):
+    """Axle a's x (m) in scenario k at time t (s): its vehicle's front-axle travel
+    x0 + v t + a t²/2 less its offset, along its travel (sign ±1) on a span L (B,); in the
+    NumPy path's order (``batched._Stack.positions_m``)."""
+    front = front0[k, a] + speed0[k, a] * t
+    front = front + 0.5 * accel[k, a] * t * t
+    return (1 - sign[k, a]) / 2 * span[k] + sign[k, a] * (front - offset[k, a])
+
+
 @compiled
 def positions(t, b, front0, speed0, accel, offset, sign, span):
-    """``batched._Stack.positions_m`` of rows of (time t (s), scenario b): every axle's x (m)
-    from its vehicle's front-axle travel x0 + v t + a t²/2 less its offset, along its travel
-    (sign ±1) on a span L (B,); in the NumPy path's order. (rows, A)."""
+    """``batched._Stack.positions_m`` of rows of (time t (s), scenario b): every axle's x (m),
+    (rows, A)."""
     rows, A = len(t), front0.shape[1]
     x = np.empty((rows, A))
     for row in range(rows):
-        k, time = b[row], t[row]
         for a in range(A):
-            front = front0[k, a] + speed0[k, a] * time
-            front = front + 0.5 * accel[k, a] * time * time
-            x[row, a] = (1 - sign[k, a]) / 2 * span[k] + sign[k, a] * (front - offset[k, a])
+            x[row, a] = _position(t[row], b[row], a, front0, speed0, accel, offset, sign, span)
     return x
+
+
+@inlined
+def _weights_at(x, moves, first, last, unknowns, span, dx, elements, margin):
+    """``Beam.point_weights`` of one point x (m): the unknown i left of it and its weights on
+    i and i + 1, a node that does not move (``moves`` (N + 1,) False) carrying none; zero off
+    [0, L] to ``margin``."""
+    node, xi, inside = element_at(x, span, dx, elements, margin)
+    w_node = 1 - xi if inside and moves[node] else 0.0
+    w_next = xi if inside and moves[node + 1] else 0.0
+    index = min(max(node - first, 0), unknowns - 2)
+    if node < first:
+        return index, w_next, 0.0
+    if node + 1 > last:
+        return index, 0.0, w_node
+    return index, w_node, w_next
 
 
 @compiled
 def point_weights(x, moves, first, last, unknowns, span, dx, elements, margin):
-    """``Beam.point_weights`` of points x (rows, A): the unknown i left of each and the
-    weights on i and i + 1, a node that does not move (``moves`` (N + 1,) False) carrying
-    none; zero off [0, L] to ``margin``. (rows, A) each."""
+    """``Beam.point_weights`` of points x (rows, A): (rows, A) each."""
     rows, A = x.shape
     index, left, right = np.empty((rows, A), np.int64), np.empty((rows, A)), np.empty((rows, A))
     for row in range(rows):
         for a in range(A):
-            node, xi, inside = element_at(x[row, a], span, dx, elements, margin)
-            w_node = 1 - xi if inside and moves[node] else 0.0
-            w_next = xi if inside and moves[node + 1] else 0.0
-            index[row, a] = min(max(node - first, 0), unknowns - 2)
-            if node < first:
-                left[row, a], right[row, a] = w_next, 0.0
-            elif node + 1 > last:
-                left[row, a], right[row, a] = 0.0, w_node
-            else:
-                left[row, a], right[row, a] = w_node, w_next
+            index[row, a], left[row, a], right[row, a] = _weights_at(
+                x[row, a], moves, first, last, unknowns, span, dx, elements, margin)
     return index, left, right
 
 
@@ -264,100 +276,124 @@ def loaded_maxima(coordinates, i, wl, wr, loads, shapes, x, span, local, field_b
     return value, node, upper, statics
 
 
-def sweep_bounds(deck, x, weights, loads, sets, peaks, modal, acceleration, factors, scale,
-                 inertia):
-    """``row_bounds`` of the (S, B) rows of a chunk of steps, shaped (S, B, ·) as the NumPy
-    path's: the moment bounds (S, B, sets), the deflection and |acceleration| bounds (S, B)
-    and the reactions (S, B, supports) of the tyre forces with the deck's inertia and of the
-    static loads; ``peaks`` (2, S, B) or None."""
+def sweep(deck, layout, times, steps, axles, forces, loads, first_only, sets, peaks, modal,
+          acceleration, factors, scale, inertia):
+    """The maxima search's pass over every step of every scenario on the simple span without
+    watched nodes (``batched._Recorder._sweep``), in one call: per (step, scenario) the moment
+    bounds of the first ``sets`` load sets (S + 1, B, sets; −inf once a scenario has ended),
+    the bounds of the downward deflection, of the static loads' and of the |acceleration|
+    (S + 1, B) each, and per scenario and support the largest |reaction|, reaction and static
+    loads' reaction (B, supports) over its steps.
+
+    ``layout``: (moving nodes, first, last, unknowns) of ``Beam.point_weights``; ``times``
+    (B, S + 1) and ``steps`` (B,) the grids; ``axles`` (front0, speed0, accel, offset, sign,
+    span) as in ``positions``; ``forces`` (S + 1, B, A) the recorded tyre forces and ``loads``
+    (B, A) the static ones, ``first_only`` (A,) the first vehicle's axles; ``peaks`` None or
+    (per vehicle its front axle (V,), per vehicle and scenario its ``SineDeck.static_peaks``
+    (V, B) as an index into the breakpoints' and bounds' starts (G + 1,), the breakpoints
+    and the bounds (2, ·) of every group side by side); ``modal``, ``acceleration``
+    (S + 1, B, J) the record; per scenario ``factors`` (B, J), ``scale`` (B,) and ``inertia``
+    (B,) μΔx."""
     beam = deck.beam
-    S, B = x.shape[:2]
-
-    def rows(a):
-        return np.ascontiguousarray(a).reshape(S * B, *a.shape[2:])
-
-    out = row_bounds(rows(x), *(rows(w) for w in weights), rows(loads), sets,
-                     np.zeros((2, 0)) if peaks is None else
-                     np.ascontiguousarray(peaks).reshape(2, S * B),
-                     rows(modal), rows(acceleration), factors, scale, inertia, deck.peaks,
-                     deck.reaction_shapes, beam.reaction_influence, beam.span_m, beam.dx_m,
-                     beam.elements, SUPPORT_ROUNDING * beam.span_m, deck.local,
-                     deck.field_bound)
-    return tuple(part.reshape(S, B, *part.shape[1:]) for part in out)
+    moves, first, last, unknowns = layout
+    if peaks is None:
+        peaks = (np.zeros(0, np.int64), np.zeros((0, len(steps)), np.int64),
+                 np.zeros(1, np.int64), np.zeros(0), np.zeros((2, 0)))
+    return _sweep(times, steps, *axles, forces, loads, first_only, sets, *peaks, modal,
+                  acceleration, factors, scale, inertia, deck.peaks, deck.reaction_shapes,
+                  beam.reaction_influence, beam.span_m, beam.dx_m, beam.elements,
+                  SUPPORT_ROUNDING * beam.span_m, deck.local, deck.field_bound, moves, first,
+                  last, unknowns)
 
 
 @compiled
-def row_bounds(x, i, wl, wr, loads, sets, peaks, modal, acceleration, factors, scale, inertia,
-               heights, reaction_shapes, reactions, span, dx, elements, margin, local,
-               field_bound):
-    """The cheap bounds of each (step, scenario) row of the maxima search on the simple span
-    (``_Recorder._bounds`` and ``_response_bounds`` without watched nodes), B scenarios to a
-    step: per row the moment bound of each of the first ``sets`` load sets (rows, sets), the
-    bounds of EI times the downward deflection of the tyre forces and of the static loads
-    and of the |acceleration| (rows,) each, and the supports' reactions of the tyre forces
-    with the deck's inertia and of the static loads (rows, supports) each.
-
-    x, i, wl, wr (rows, A): the axles' positions and point weights; loads (rows, A, K): the
-    tyre forces, the static loads, …; peaks (2, rows) the static peaks' bounds (0 × 0
-    without); modal, acceleration (rows, J); per scenario factors (B, J) (the moment
-    factors m), scale (B,) (EI) and inertia (B,) (μΔx); heights (n,) the deflection peaks h
-    per unknown (``Deck.peaks``); reaction_shapes (J, supports) and reactions (supports,
-    N + 1) (``Beam.reaction_influence``)."""
-    rows, A = x.shape
-    B, J, H = len(scale), modal.shape[1], reactions.shape[0]
-    with_peaks = peaks.shape[1] == rows
-    upper = np.empty((rows, sets))
-    dynamic, static, moving = np.empty(rows), np.empty(rows), np.empty(rows)
-    dynamic_reactions, static_reactions = np.empty((rows, H)), np.empty((rows, H))
-    own, lefts, rights, nodes = np.empty(A), np.empty(A), np.empty(A), np.empty(A, np.int64)
-    for row in range(rows):
-        b = row % B
-        for a in range(A):
-            on = x[row, a] >= 0 and x[row, a] <= span
-            own[a] = x[row, a] * (span - x[row, a]) / span + local if on else 0.0
-        # moments (SineDeck.static_bound, with the peaks; moment_bound on the tyre forces)
-        for k in range(sets):
-            total = 0.0
+def _sweep(times, steps, front0, speed0, accel, offset, sign, span_of, forces, P0, first_only,
+           sets, fronts, group, starts, breaks, bounds, modal, acceleration, factors, scale,
+           inertia, heights, reaction_shapes, reactions, span, dx, elements, margin, local,
+           field_bound, moves, first, last, unknowns):
+    """``sweep``'s pass, row by row (``_Recorder._bounds`` and ``_response_bounds`` without
+    watched nodes): each row's x and point weights as ``positions`` and ``point_weights``,
+    its load sets the tyre forces, the static loads and the first vehicle's alone."""
+    S, B, A = forces.shape
+    J, H, V = modal.shape[2], reactions.shape[0], len(fronts)
+    upper = np.empty((S, B, sets))
+    dynamic, static, moving = np.empty((S, B)), np.empty((S, B)), np.empty((S, B))
+    shear, reaction = np.zeros((B, H)), np.full((B, H), -np.inf)
+    static_reaction = np.full((B, H), -np.inf)
+    loads, owns = np.empty((A, 3)), np.empty(A)
+    x, index, wl, wr = np.empty(A), np.empty(A, np.int64), np.empty(A), np.empty(A)
+    lefts, rights, nodes = np.empty(A), np.empty(A), np.empty(A, np.int64)
+    for s in range(S):
+        for b in range(B):
+            t = times[b, s]
             for a in range(A):
-                total += own[a] * abs(loads[row, a, k])
-            if with_peaks:
-                spread = 0.0
+                x[a] = _position(t, b, a, front0, speed0, accel, offset, sign, span_of)
+                index[a], wl[a], wr[a] = _weights_at(x[a], moves, first, last, unknowns, span,
+                                                     dx, elements, margin)
+                loads[a, 0], loads[a, 1] = forces[s, b, a], P0[b, a]
+                loads[a, 2] = P0[b, a] if first_only[a] else 0.0
+            peak_moment, peak_deflection = 0.0, 0.0
+            for v in range(V):  # SineDeck.peaks_at of each vehicle, summed
+                axle = fronts[v]
+                front = front0[b, axle] + speed0[b, axle] * t
+                front = front + 0.5 * accel[b, axle] * t * t
+                g = group[v, b]
+                own = breaks[starts[g]:starts[g + 1]]
+                k = np.searchsorted(own, front, side="right") - 1
+                if k >= 0 and k < len(own) - 1:
+                    peak_moment += bounds[0, starts[g] - g + k]
+                    peak_deflection += bounds[1, starts[g] - g + k]
+            if s > steps[b]:
+                for k in range(sets):
+                    upper[s, b, k] = -np.inf
+                continue
+            # moments (SineDeck.static_bound, with the static peaks; moment_bound on the tyre
+            # forces)
+            for a in range(A):
+                owns[a] = (x[a] * (span - x[a]) / span + local if x[a] >= 0 and x[a] <= span
+                           else 0.0)
+            for k in range(sets):
+                total, spread = 0.0, 0.0
                 for a in range(A):
-                    spread += own[a] * abs(loads[row, a, k] - loads[row, a, 1])
-                total = min(total, peaks[0, row] + spread)
-            upper[row, k] = total
-        modal_sum, modal_scaled, accelerated = 0.0, 0.0, 0.0
-        for j in range(J):
-            modal_sum += abs(modal[row, j])
-            modal_scaled += abs(modal[row, j] / factors[b, j])
-            accelerated += abs(acceleration[row, j])
-        upper[row, 0] += field_bound * modal_sum
-        # deflections (Deck.deflection_bound, with the peaks), the |acceleration|
-        at_static, at_dynamic, at_change = 0.0, 0.0, 0.0
-        for a in range(A):
-            h = wl[row, a] * heights[i[row, a]] + wr[row, a] * heights[i[row, a] + 1]
-            at_static += abs(loads[row, a, 1]) * h
-            at_dynamic += abs(loads[row, a, 0]) * h
-            at_change += abs(loads[row, a, 0] - loads[row, a, 1]) * h
-        if with_peaks:
-            at_static = min(at_static, peaks[1, row])
-            at_dynamic = min(at_dynamic, peaks[1, row] + at_change)
-        dynamic[row] = at_dynamic / scale[b] + field_bound * modal_scaled
-        static[row] = at_static / scale[b]
-        moving[row] = field_bound * accelerated
-        # reactions (Beam.reaction_weights): each axle placed once, then every support
-        for a in range(A):
-            nodes[a], xi, inside = element_at(x[row, a], span, dx, elements, margin)
-            lefts[a], rights[a] = (1 - xi, xi) if inside else (0.0, 0.0)
-        for s in range(H):
-            deck_inertia = 0.0
+                    total += owns[a] * abs(loads[a, k])
+                    spread += owns[a] * abs(loads[a, k] - loads[a, 1])
+                upper[s, b, k] = min(total, peak_moment + spread) if V else total
+            modal_sum, modal_scaled, accelerated = 0.0, 0.0, 0.0
             for j in range(J):
-                deck_inertia += acceleration[row, j] * reaction_shapes[j, s]
-            by_forces, by_loads = 0.0, 0.0
+                modal_sum += abs(modal[s, b, j])
+                modal_scaled += abs(modal[s, b, j] / factors[b, j])
+                accelerated += abs(acceleration[s, b, j])
+            upper[s, b, 0] += field_bound * modal_sum
+            # deflections (Deck.deflection_bound, with the static peaks), the |acceleration|
+            at_static, at_dynamic, at_change = 0.0, 0.0, 0.0
             for a in range(A):
-                weight = lefts[a] * reactions[s, nodes[a]] + rights[a] * reactions[s, nodes[a] + 1]
-                by_forces += weight * loads[row, a, 0]
-                by_loads += weight * loads[row, a, 1]
-            dynamic_reactions[row, s] = by_forces + inertia[b] * deck_inertia
-            static_reactions[row, s] = by_loads
-    return upper, dynamic, static, moving, dynamic_reactions, static_reactions
+                h = wl[a] * heights[index[a]] + wr[a] * heights[index[a] + 1]
+                at_static += abs(loads[a, 1]) * h
+                at_dynamic += abs(loads[a, 0]) * h
+                at_change += abs(loads[a, 0] - loads[a, 1]) * h
+            if V:
+                at_static = min(at_static, peak_deflection)
+                at_dynamic = min(at_dynamic, peak_deflection + at_change)
+            dynamic[s, b] = at_dynamic / scale[b] + field_bound * modal_scaled
+            static[s, b] = at_static / scale[b]
+            moving[s, b] = field_bound * accelerated
+            # reactions (Beam.reaction_weights) of the tyre forces with the deck's inertia
+            # and of the static loads: each axle placed once, then every support
+            for a in range(A):
+                nodes[a], xi, inside = element_at(x[a], span, dx, elements, margin)
+                lefts[a], rights[a] = (1 - xi, xi) if inside else (0.0, 0.0)
+            for h in range(H):
+                deck_inertia = 0.0
+                for j in range(J):
+                    deck_inertia += acceleration[s, b, j] * reaction_shapes[j, h]
+                by_forces, by_loads = 0.0, 0.0
+                for a in range(A):
+                    weight = (lefts[a] * reactions[h, nodes[a]]
+                              + rights[a] * reactions[h, nodes[a] + 1])
+                    by_forces += weight * loads[a, 0]
+                    by_loads += weight * loads[a, 1]
+                forced = by_forces + inertia[b] * deck_inertia
+                shear[b, h] = max(shear[b, h], abs(forced))
+                reaction[b, h] = max(reaction[b, h], forced)
+                static_reaction[b, h] = max(static_reaction[b, h], by_loads)
+    return upper, dynamic, static, moving, shear, reaction, static_reaction

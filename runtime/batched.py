@@ -270,8 +270,9 @@ class _Roads:
 
 BACKENDS = ("numpy", "numba")
 """How the batched solver runs: NumPy calls over the batch, or the same arithmetic compiled
-with Numba where it is installed: the step (``batched_step_kernel``), the modes at the axles
-and, on the simple span, the maxima search's bounds and exact fields (``batched_deck_kernel``)."""
+with Numba where it is installed: the step with the modes at the axles and the record
+(``batched_step_kernel``), the axles' positions and point weights and, on the simple span, the
+maxima search's pass over the steps and exact fields (``batched_deck_kernel``)."""
 
 
 def compiled_backend() -> str:
@@ -310,13 +311,15 @@ def _prepared(stepper, prepared, rows, scheme, h, dt, dx, st: _Stack, backend: s
     """The step's constants with those of scenarios ``rows`` made for their new step lengths
     h = θΔt, Δt (the others kept), packed for the compiled step where ``backend`` is it; dx
     the element (m)."""
+    compiled = backend == "numba"
+    vehicles = _take(st.vehicles, rows)
     new = stepper.prepare(scheme, h[rows], dt[rows], dx, st.mu[rows], st.c[rows], st.k[rows],
-                          st.kt[rows], st.ct[rows], _take(st.vehicles, rows), st.P0[rows],
-                          st.rates)
-    if backend == "numba":
+                          st.kt[rows], st.ct[rows], vehicles, st.P0[rows], st.rates,
+                          effective=compiled)
+    if compiled:
         from .batched_step_kernel import pack
 
-        new = pack(stepper, new, scheme, h[rows], dt[rows], _take(st.vehicles, rows))
+        new = pack(stepper, {**new, "h": h[rows, 0], "dt": dt[rows, 0]}, vehicles)
     if prepared is None:
         return new
     _put(prepared, rows, new)
@@ -333,13 +336,17 @@ chunks ran slower per step on this project's machine); small batches take longer
 MAX_CHUNK_STEPS, as their calls cost more than their rows. A chunk also ends where a scenario's
 step length changes, so that its steps share their constants."""
 MAX_CHUNK_STEPS = 128
+COMPILED_CHUNK_ROWS = 8192
+"""CHUNK_ROWS of the compiled step, whose temporaries per row are the axles' positions and
+roads only: longer chunks spread its per-call costs (packing the state, the positions' and
+roads' calls) over more steps."""
 
 
-def _chunk_stop(dts: np.ndarray, first: int, steps: int) -> int:
-    """The step after the chunk that starts at step ``first``: of CHUNK_ROWS rows of the
-    running scenarios (``dts`` (B, S): their step lengths), none past ``steps``, all of each
-    scenario's step length at ``first``."""
-    size = max(1, min(MAX_CHUNK_STEPS, CHUNK_ROWS // len(dts)))
+def _chunk_stop(dts: np.ndarray, first: int, steps: int, rows: int) -> int:
+    """The step after the chunk that starts at step ``first``: of ``rows`` (step, scenario)
+    rows of the running scenarios (``dts`` (B, S): their step lengths), none past ``steps``,
+    all of each scenario's step length at ``first``."""
+    size = max(1, min(MAX_CHUNK_STEPS, rows // len(dts)))
     window = dts[:, first - 1:min(first - 1 + size, steps)]
     differs = (window != window[:, :1]).any(axis=0)
     return first + (int(np.argmax(differs)) if differs.any() else window.shape[1])
@@ -422,7 +429,8 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
             dt = dts[:, first - 1:first]
             prepared = _prepared(stepper, prepared, changed, scheme, scheme.theta * dt, dt,
                                  beam.dx_m, cur, backend)
-        chunk = range(first, _chunk_stop(dts, first, steps))
+        chunk = range(first, _chunk_stop(dts, first, steps, COMPILED_CHUNK_ROWS
+                                         if backend == "numba" else CHUNK_ROWS))
         n = len(chunk)
         ahead_t = cur.times[:, first - 1:chunk.stop - 1] + scheme.theta * dt  # t_{n+θ}
         # at t_{n+θ} and at the grid's t_{n+1}, in one call
@@ -808,7 +816,7 @@ class _Recorder:
         both = axle_reactions(beam, x[..., None, :], np.stack([forces, loads], axis=-2))
         _track_reactions(out, live, both[..., 0, :] + inertia, both[..., 1, :])
 
-    def _compiled_sweep(self, live: np.ndarray):
+    def _compiled_sweep(self):
         """``_sweep`` of the simple span without watched nodes in one compiled pass
         (``batched_deck_kernel.sweep``): the moment bounds and the responses' bounds and
         reactions."""
@@ -854,7 +862,8 @@ class _Recorder:
 
     def _sweep(self, live: np.ndarray):
         """One pass over the steps in row chunks whose axle positions, load sets and weights
-        serve ``_bounds`` and ``_response_bounds``: every step's moment bounds (S + 1, B, R·K,
+        serve ``_bounds`` and ``_response_bounds`` (compiled in one call on the simple span
+        without watched nodes, ``_compiled_sweep``): every step's moment bounds (S + 1, B, R·K,
         −inf once a scenario has ended), the mid-span moments of the tyre forces and static
         loads (S + 1, B, 2) or None, and over each of ``supports`` the largest and the most
         hogging moment of every load set, (2, B, H, K) with the steps of the tyre forces'
@@ -862,7 +871,7 @@ class _Recorder:
         responses' bounds and reactions for ``responses``."""
         B, H, S = len(self.st.steps), len(self.supports), len(live)
         if self.fields is not None and not len(self.watch):
-            upper, responses = self._compiled_sweep(live)
+            upper, responses = self._compiled_sweep()
             return upper, None, np.full((2, B, 0, self.load_sets), -np.inf), \
                 np.zeros((2, B, 0), int), responses
         size = max(1, ROWS // B)  # steps per chunk

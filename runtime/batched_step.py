@@ -91,7 +91,8 @@ class BatchStep:
         moving masses all three, q_θ, q̇_θ, q̈_θ."""
         return 3 if self.masses is not None else 1 + rates
 
-    def prepare(self, scheme, h, dt, dx, mu, c, k, kt, ct, vehicles, P0, rates):
+    def prepare(self, scheme, h, dt, dx, mu, c, k, kt, ct, vehicles, P0, rates,
+                effective=False):
         """Constants of a step length: the transitions of the modes (f = −p) and of each
         vehicle slot (f = Wᵀ(F − P0)), each stacked under its prediction (the modes' rows of
         ``predicted``, the wheels' W u_θ under f = 0, and their rates apart when ``rates``: some
@@ -99,7 +100,9 @@ class BatchStep:
         vehicle part V = I + a H, a = kt βh² + ct γh, H = W A⁻¹ Wᵀ (with its inverse).
 
         h, dt and mu are (B, 1), c and k (B, J), kt, ct and P0 (B, A), dx the element (m);
-        ``vehicles`` holds (M, C_s, K_s, W) of each slot.
+        ``vehicles`` holds (M, C_s, K_s, W) of each slot. With ``effective`` each slot's
+        accelerations at t_{n+θ} under f = 0 (the prediction's last d rows, d × 3d) and A⁻¹
+        are kept too ("effective", for ``batched_step_kernel.pack``).
         """
         B, J = k.shape
         Phi, Gamma, predict, _ = scheme.transition(
@@ -112,7 +115,7 @@ class BatchStep:
 
         beam = np.concatenate([predict[:, :self.predicted(rates)], Phi], axis=1)
         flexibility = np.zeros((B, self.n_axles, self.n_axles))
-        slots = []
+        slots, kept = [], []
         for (dofs, _), axles, (M, Cs, Ks, W) in zip(self.slots, self.axles, vehicles,
                                                      strict=True):
             Phi_s, Gamma_s, predict_s, inverse = scheme.transition(M, Cs, Ks, h[..., None],
@@ -122,10 +125,12 @@ class BatchStep:
             # the wheels' rates apart, so that the other rows' products do not depend on them
             slots.append((np.concatenate([W @ predict_s[:, :dofs], Phi_s], axis=1),
                           W @ predict_s[:, dofs:2 * dofs] if rates else None, Gamma_s @ Wt))
+            kept.append((predict_s[:, 2 * dofs:], inverse))
         bh2, gh = scheme.beta * h * h, scheme.gamma * h
         a = kt * bh2 + ct * gh
         inverse = np.linalg.inv(np.eye(self.n_axles) + a[..., None] * flexibility)
-        return {"beam": (np.ascontiguousarray(per_mode(beam)), -per_mode(Gamma)[:, :, 0]),
+        return {**({"effective": kept} if effective else {}),
+                "beam": (np.ascontiguousarray(per_mode(beam)), -per_mode(Gamma)[:, :, 0]),
                 "slots": slots, "scaled": dx * (mu + gh * c + bh2 * k), "a": a, "b": ct * bh2,
                 "bh2": bh2, "gh": gh,
                 "flexibility": flexibility,

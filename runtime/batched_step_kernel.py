@@ -4,12 +4,14 @@ is paid per tiny matrix. Optional: it runs where Numba is installed
 (``batched.compiled_backend``), and the NumPy step stays the reference it is tested against
 (equal within rounding).
 
-Per scenario and step, as ``BatchStep.step``: the free steps of the modes (s' = Φ s) and the
-vehicles' state at t_{n+θ} under f = 0, the tyre forces at t_{n+θ} by the fixed point
-preconditioned with the vehicles' exact part or, where it may not be used or a tyre that may
-lift off pulls, by the exact primal active set from the contact set at t_n; then the modes'
-s' += Γ f, the vehicles' new state by the scheme's formulas (their effective form, ``pack``),
-and the forces at t_{n+1} with their modal loads. The vehicle slots are packed side by side:
+Per scenario and step, as ``BatchStep.step``: the modes at the axles (``Deck.at_points``, from
+their positions, ``Motion``), the free steps of the modes (s' = Φ s) and the vehicles' state
+at t_{n+θ} under f = 0, the tyre forces at t_{n+θ} by the fixed point preconditioned with the
+vehicles' exact part (its rounds from its bound, ``batched_step.fixed_point_rounds``) or,
+where it may not be used or a tyre that may lift off pulls, by the exact primal active set
+from the contact set at t_n; then the modes' s' += Γ f, the vehicles' new state by the
+scheme's formulas (their effective form, ``pack``), and the forces at t_{n+1}, recorded with
+the state (``Record``). The vehicle slots are packed side by side:
 each slot's matrices in the top-left corner of arrays of the largest slot's size. Forces in
 N, displacements in m, SI units.
 """
@@ -31,29 +33,27 @@ inlined = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"}, i
 the helper's arithmetic)."""
 
 
-def pack(stepper, prepared: dict, scheme, h, dt, vehicles) -> dict:
-    """``prepared`` (``BatchStep.prepare``) with the vehicles' step in its effective form for
-    the kernel, in place of the slots' transitions: per slot the accelerations at t_{n+θ}
-    under f = 0, ẍ_θ = R s (d × 3d, ``Scheme.transition``'s prediction), and the response to
-    the tyre forces A⁻¹ Wᵀ (d × axles) and the wheel map W (axles × d), each (B, slots,
-    rows, columns) with slot s in the corner of its own size (zeros elsewhere); each
-    scenario's h = θΔt and Δt (s) beside. Displacements and velocities follow from ẍ_θ by
-    the scheme's explicit formulas (eqs 20–24), d multiply-adds each, where the transition's
-    product costs 3d. The transition is computed again here (``prepare`` keeps only the NumPy
-    step's products), once per step length."""
-    B, S = h.shape[0], len(stepper.slots)
+def pack(stepper, prepared: dict, vehicles) -> dict:
+    """``prepared`` (``BatchStep.prepare`` with ``effective``, and each scenario's h = θΔt and
+    Δt (s) as "h" and "dt") with the vehicles' step in its effective form for the kernel, in
+    place of the slots' transitions: per slot the accelerations at t_{n+θ} under f = 0,
+    ẍ_θ = R s (d × 3d, ``Scheme.transition``'s prediction), and the response to the tyre
+    forces A⁻¹ Wᵀ (d × axles) and the wheel map W (axles × d), each (B, slots, rows, columns)
+    with slot s in the corner of its own size (zeros elsewhere). Displacements and velocities
+    follow from ẍ_θ by the scheme's explicit formulas (eqs 20–24), d multiply-adds each, where
+    the transition's product costs 3d."""
+    B, S = prepared["a"].shape[0], len(stepper.slots)
     d = max(dofs for dofs, _ in stepper.slots)
     A = max(axles for _, axles in stepper.slots)
     free, transfer = np.zeros((B, S, d, 3 * d)), np.zeros((B, S, d, A))
     wheels = np.zeros((B, S, A, d))
-    for s, ((dofs, axles), (M, Cs, Ks, W)) in enumerate(zip(stepper.slots, vehicles,
-                                                           strict=True)):
-        _, _, predict, inverse = scheme.transition(M, Cs, Ks, h[..., None], dt[..., None])
-        free[:, s, :dofs, :3 * dofs] = predict[:, 2 * dofs:]
+    for s, ((dofs, axles), (*_, W), (accelerations, inverse)) in enumerate(zip(
+            stepper.slots, vehicles, prepared["effective"], strict=True)):
+        free[:, s, :dofs, :3 * dofs] = accelerations
         transfer[:, s, :dofs, :axles] = inverse @ np.swapaxes(W, 1, 2)
         wheels[:, s, :axles, :dofs] = W
-    kept = {key: value for key, value in prepared.items() if key != "slots"}
-    return {**kept, "slots": (free, transfer, wheels), "h": h[:, 0], "dt": dt[:, 0]}
+    kept = {key: value for key, value in prepared.items() if key not in ("slots", "effective")}
+    return {**kept, "slots": (free, transfer, wheels)}
 
 
 def advance(stepper, scheme, prepared, state, motion, known, P0, kt, ct, dx, uplift,

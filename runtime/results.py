@@ -260,11 +260,11 @@ UNITS = {**{c.name: c.unit for c in RESULT_COLUMNS}, "t_start_s": "s", "t_end_s"
 """Units of the numbers of ``Result.summary`` (and of a contact loss's fields)."""
 
 
-def contact_losses(system: CoupledSystem, t_s: np.ndarray,
-                   off: np.ndarray) -> tuple[ContactLoss, ...]:
-    """Every interval in which a tyre carried nothing; ``off`` is (n_t, n_axles) F ≤ 0."""
+def contact_losses(system: CoupledSystem, t_s: np.ndarray, off: np.ndarray,
+                   positions: np.ndarray) -> tuple[ContactLoss, ...]:
+    """Every interval in which a tyre carried nothing; ``off`` is (n_t, n_axles) F ≤ 0 and
+    ``positions`` the axles' x (m) at the times t."""
     losses = []
-    positions = system.event.axle_positions_m(t_s)
     for axle in range(system.n_axles):
         steps = np.flatnonzero(off[:, axle])
         if not steps.size:
@@ -339,11 +339,11 @@ def support_reactions(system: CoupledSystem, t_s: np.ndarray, forces_n: np.ndarr
     return reactions + inertia_reactions(beam, acceleration_m_s2)
 
 
-def axle_force_extremes(system: CoupledSystem, t_s: np.ndarray, forces_n: np.ndarray):
+def axle_force_extremes(system: CoupledSystem, positions: np.ndarray, forces_n: np.ndarray):
     """Per stacked axle, the largest and smallest tyre force (N) over the steps when it is on
-    the span (off it the force is the road's, not the bridge's); None for an axle that never
-    is."""
-    on = on_span(system.event.axle_positions_m(t_s), system.beam.span_m)
+    the span (off it the force is the road's, not the bridge's), from the axles' x (m) and
+    forces at each step; None for an axle that never is."""
+    on = on_span(positions, system.beam.span_m)
     high = np.where(on, forces_n, -np.inf).max(axis=0)
     low = np.where(on, forces_n, np.inf).min(axis=0)
     seen = on.any(axis=0)
@@ -382,7 +382,8 @@ def assemble(system: CoupledSystem, peaks: Peaks, *, dt_rule: str, solver: str,
     if not (np.isfinite(peaks.max_moment_n_m) and peaks.max_static_moment_n_m > 0):
         raise ArithmeticError(f"non-finite or zero moments (max {peaks.max_moment_n_m}, "
                               f"static {peaks.max_static_moment_n_m}): no load on the bridge?")
-    highest, lowest = axle_force_extremes(system, peaks.t_s, peaks.contact_force_n)
+    positions = system.event.axle_positions_m(peaks.t_s)
+    highest, lowest = axle_force_extremes(system, positions, peaks.contact_force_n)
     return Result(
         daf=peaks.max_moment_n_m / peaks.max_static_moment_n_m,
         daf_single=peaks.max_moment_n_m / peaks.max_static_moment_single_n_m,
@@ -392,7 +393,8 @@ def assemble(system: CoupledSystem, peaks: Peaks, *, dt_rule: str, solver: str,
         max_static_moment_single_n_m=peaks.max_static_moment_single_n_m,
         max_stress_pa=(float(beam.extreme_fibre_stress_pa(peaks.max_moment_n_m))
                        if beam.section_height_m else None),
-        lost_contact=contact_losses(system, peaks.t_s, peaks.contact_force_n <= 0.0),
+        lost_contact=contact_losses(system, peaks.t_s, peaks.contact_force_n <= 0.0,
+                                    positions),
         steps=len(peaks.t_s) - 1, dt_s=system.dt_s, dt_rule=dt_rule,
         iterations_max=int(peaks.iterations.max()),
         iterations_total=int(peaks.iterations.sum()), solver=solver,

@@ -107,7 +107,7 @@ def test_a_scenario_does_not_depend_on_its_batch_when_compiled(batch):
 def test_compiled_chunks_are_the_step_by_step_solver(batch):
     chunked = simulate_batch(batch, backend="numba")
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(batched_module, "CHUNK_ROWS", 1)
+        patch.setattr(batched_module, "COMPILED_CHUNK_ROWS", 1)
         assert_same_results(chunked, simulate_batch(batch, backend="numba"))
 
 

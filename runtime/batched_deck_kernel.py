@@ -1,11 +1,16 @@
-"""The batched deck's evaluations (``batched_deck``) compiled with Numba: the integrated modes
-at the axles on any deck (``Deck.at_points``), and on the simple span (``SineDeck``) the
-largest downward deflection, |acceleration| and moment over the nodes of each (step, scenario)
-row that the maxima search evaluates exactly (``batched._Recorder``), without the (rows ×
-nodes) temporaries of the NumPy path.
+"""The batched deck's evaluations (``batched_deck``) compiled with Numba: on any deck the axles'
+positions and point weights (``batched._Stack.positions_m``, ``Beam.point_weights``) and the
+integrated modes at them (``Deck.at_points``); on the simple span (``SineDeck``) the maxima
+search's pass over every (step, scenario) row (its bounds, ``sweep``) and the largest downward
+deflection, |acceleration| and moment over the nodes of each row it evaluates exactly
+(``batched._Recorder``), without the (rows × nodes) temporaries of the NumPy path.
 
-The interpolation and the static fields are the NumPy path's arithmetic in its order (the
-running sums of ``SineDeck.running_moment``), so they round the same way; the modal fields
+The positions, weights, interpolation and static fields are the NumPy path's arithmetic in its
+order (the running sums of ``SineDeck.running_moment``), unfused, so they round the same way:
+the element an axle is on decides its slope and curvature, so its x must be NumPy's to the
+bit. They are entered from Python: a function the fused step calls is compiled with the
+step's flags, so the step inlines only ``element_at``, whose operations fusion cannot change.
+The modal fields
 Σ_j c_j S_j are summed mode by mode and agree with NumPy's to rounding. Forces in N, moments in
 N·m, deflections EI times m (``deflection_scale`` divides), SI units.
 """

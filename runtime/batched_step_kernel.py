@@ -81,7 +81,7 @@ def advance(stepper, scheme, prepared, state, motion, known, P0, kt, ct, dx, upl
     operator, gamma = prepared["beam"]
     free, transfer, wheels = prepared["slots"]
     forces, iterations = np.empty((n, B, A)), np.empty((n, B), np.int64)
-    inputs = (beam, packed, operator, gamma, free, transfer, wheels, dofs, starts, widths,
+    inputs = (operator, gamma, free, transfer, wheels, dofs, starts, widths,
               prepared["h"], prepared["dt"],
               np.array([scheme.theta, scheme.beta, scheme.gamma]), prepared["rhs"],
               prepared["inverse"], prepared["inverse_norm"], prepared["flexibility"],
@@ -90,7 +90,8 @@ def advance(stepper, scheme, prepared, state, motion, known, P0, kt, ct, dx, upl
               np.zeros((B, A)) if mass is None else mass,
               np.zeros((B, A)) if accel is None else accel, convective, flags,
               motion.arrays(), known, batched_step.MAX_ACTIVE_SET_ITERATIONS)
-    _chunk(*_contiguous(inputs), record.arrays(), forces, iterations)
+    # the state is advanced in place: beam and packed are this call's own contiguous arrays
+    _chunk(beam, packed, *_contiguous(inputs), record.arrays(), forces, iterations)
     return (beam, [packed[:, s, :3 * d] for s, d in enumerate(dofs)]), forces, iterations
 
 

@@ -438,12 +438,12 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
         if backend == "numba":
             from .batched_step_kernel import Motion, advance
 
-            both_x = record.kernel.positions(
+            both_x = batched_deck_kernel.positions(
                 both_t.ravel(), np.tile(np.arange(len(alive)), 2 * n), cur.front0,
                 cur.speed0, cur.accel, cur.offset, cur.sign, cur.span[:, 0]
             ).reshape(2 * n, len(alive), -1)
             if roads.level:
-                road = np.zeros((4, n, *cur.P0.shape))
+                road = np.zeros((4, 0, *cur.P0.shape))
             else:
                 r, r_slope = roads(both_x, slope=st.rates)
                 r_slope = np.zeros_like(r) if r_slope is None else r_slope

@@ -128,8 +128,8 @@ class Motion:
     bit), their speed0 and accel along their travel and their sign (B, A), the deck's
     interpolation tables (``Deck.interpolation``, ``Deck.curvature_interpolation``) and
     geometry (span, Δx, elements, the support rounding margin, m) and the road's elevation
-    and slope at t_{n+θ} and t_{n+1} (n, B, A each; zero on a level road); ``rates`` whether
-    slopes and velocities are read."""
+    and slope at t_{n+θ} and t_{n+1} (n, B, A each; (0, B, A) where every profile is level);
+    ``rates`` whether slopes and velocities are read."""
 
     def __init__(self, times, x, speed0, accel, sign, tables, geometry, roads, rates: bool):
         self.times, self.x, self.rates = times, x, rates
@@ -245,6 +245,7 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
     theta, beta, gamma_ = scheme[0], scheme[1], scheme[2]
     (times, x_ahead, x_end, speed0, travel, sign, table, curvature_table, geometry,
      road_ahead, road_slope_ahead, road_end, road_slope_end) = motion
+    on_road = road_ahead.shape[0] > 0             # else every profile is level: r = r' = 0
     (first_step, batch_rows, modal_rec, acceleration_rec, forces_rec, iterations_rec,
      deflection_rec, keep_deflection, factors, static, node_shape) = record
     n, B, J, A, S = times.shape[1] - 1, beam.shape[0], beam.shape[2], P0.shape[1], len(dofs)
@@ -260,7 +261,7 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
     predicted, predicted_rate = np.empty((S, d_max)), np.empty((S, d_max))
     rhs, forces, deck, trial = np.empty(A), np.empty(A), np.empty(A), np.empty(A)
     c0, c1, c2, modal, column = np.empty(A), np.empty(A), np.empty(A), np.empty(J), np.empty(J)
-    grid = np.empty(A)
+    grid, level = np.empty(A), np.zeros(A)
     # the axles at t_{n+θ} and at t_{n+1}: the modes, their slopes and curvatures, dx/dt
     psi, dpsi, kappa, v = np.empty((A, J)), np.zeros((A, J)), np.zeros((A, J)), np.empty(A)
     psi_end, dpsi_end, kappa_end = np.empty((A, J)), np.zeros((A, J)), np.zeros((A, J))
@@ -272,7 +273,8 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
         for j in range(n):
             _place(x_ahead[j, i], times[i, j] + hi, i, speed0, travel, sign, table,
                    curvature_table, geometry, has_rates, has_convective, psi, dpsi, kappa, v)
-            r, r_slope = road_ahead[j, i], road_slope_ahead[j, i]
+            r, r_slope = ((road_ahead[j, i], road_slope_ahead[j, i]) if on_road
+                          else (level, level))
             # the free steps of the modes (f = 0), and the vehicles' state at t_{n+θ} under
             # f = 0 (eqs 19–21: predicted, then corrected by βh² ẍ_θ and γh ẍ_θ)
             for k in range(rows + 3):
@@ -376,9 +378,10 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
             _place(x_end[j, i], times[i, j + 1], i, speed0, travel, sign, table,
                    curvature_table, geometry, has_rates, has_convective, psi_end, dpsi_end,
                    kappa_end, v_end)
-            _axle_forces(i, psi_end, dpsi_end, kappa_end, v_end, road_end[j, i],
-                         road_slope_end[j, i], q, u, P0, kt, ct, mass, accel, uplift, wheels,
-                         dofs, slot_of, within, convective, flags, grid)
+            r, r_slope = (road_end[j, i], road_slope_end[j, i]) if on_road else (level, level)
+            _axle_forces(i, psi_end, dpsi_end, kappa_end, v_end, r, r_slope, q, u, P0, kt, ct,
+                         mass, accel, uplift, wheels, dofs, slot_of, within, convective, flags,
+                         grid)
             step, row = first_step + j, batch_rows[i]
             for m in range(J):
                 load = _dot(psi_end[:, m], grid)

@@ -748,16 +748,28 @@ class _Recorder:
         """Per scenario the largest value of a field over nodes and steps, its node and time,
         from ``bound`` (S + 1, B), an upper bound of each step's maximum (−inf where a scenario
         has ended), and ``exact(s, b)``, each row's (maximum, node): exact at the step of the
-        largest bound, then at every step whose bound reaches that."""
+        largest bound, then at the steps whose bound reaches that, the largest bounds first,
+        each only while its bound still reaches its scenario's best value found (a step that
+        ties with the maximum is never left out, so the earliest of them is found)."""
         B = bound.shape[1]
         top = np.argmax(bound, axis=0)
-        first, _ = exact(top, np.arange(B))
-        steps, scenarios = np.nonzero(bound + _rounding(bound) >= first)
+        best, _ = exact(top, np.arange(B))
+        reach = bound + _rounding(bound)
+        steps, scenarios = np.nonzero(reach >= best)
+        order = np.argsort(-reach[steps, scenarios], kind="stable")
+        steps, scenarios = steps[order], scenarios[order]
         size = ROWS // 4  # rows of N − 1 nodes each
-        value, node = (np.concatenate(p) for p in zip(*[
-            exact(steps[a:a + size], scenarios[a:a + size])
-            for a in range(0, len(steps), size)], strict=True))
-        return self._first_largest(steps, scenarios, value, node, t, B)
+        found = []
+        for a in range(0, len(steps), size):
+            s, b = steps[a:a + size], scenarios[a:a + size]
+            may = reach[s, b] >= best[b]
+            s, b = s[may], b[may]
+            if len(s):
+                value, node = exact(s, b)
+                np.maximum.at(best, b, value)
+                found.append((s, b, value, node))
+        s, b, value, node = (np.concatenate(p) for p in zip(*found, strict=True))
+        return self._first_largest(s, b, value, node, t, B)
 
     def _deflection_at(self, s, b):
         """The downward deflection field's maximum and node at steps s of scenarios b."""

@@ -69,6 +69,11 @@ def measure(which: str, backend: str) -> dict:
             "scenario_steps": sum(result.steps for result in results)}
 
 
+def per_step_us(m: dict) -> float:
+    """A ``measure``'s CPU time per scenario-step (µs)."""
+    return m["seconds"] / m["scenario_steps"] * 1e6
+
+
 def run(checkout: Path, which: str, backend: str = "numpy") -> dict:
     """``measure`` in a subprocess on ``checkout``'s sources."""
     env = {**os.environ, "PYTHONPATH": str(checkout)}
@@ -114,7 +119,7 @@ def main() -> None:
         steps = new["scenario_steps"]
 
         def per_step(m):
-            return f"{m['seconds'] / m['scenario_steps'] * 1e6:>9.2f}" if m else f"{'':>9}"
+            return f"{per_step_us(m):>9.2f}" if m else f"{'':>9}"
 
         def whole(m):
             return f"{m['seconds']:>8.3f}" if m else f"{'':>8}"
@@ -129,11 +134,7 @@ def main() -> None:
           f"{'Numba (s)':>10} {'NumPy/Numba':>12}")
     for which in BATCHES:
         numpy_, numba_ = best[(which, "new")], best[(which, "compiled")]
-
-        def cost(m):
-            return m["seconds"] / m["scenario_steps"] * 1e6
-
-        print(f"{which:>8} {cost(numpy_):>11.2f} {cost(numba_):>11.2f} "
+        print(f"{which:>8} {per_step_us(numpy_):>11.2f} {per_step_us(numba_):>11.2f} "
               f"{numpy_['seconds']:>10.3f} {numba_['seconds']:>10.3f} "
               f"{numpy_['seconds'] / numba_['seconds']:>12.2f}")
     if ("study", "old compiled") not in best:
@@ -141,7 +142,7 @@ def main() -> None:
     print(f"\n{'batch':>8} {'old Numba (µs)':>15} {'new Numba (µs)':>15} {'old/new':>8}")
     for which in BATCHES:
         old, new = best[(which, "old compiled")], best[(which, "compiled")]
-        print(f"{which:>8} {cost(old):>15.2f} {cost(new):>15.2f} "
+        print(f"{which:>8} {per_step_us(old):>15.2f} {per_step_us(new):>15.2f} "
               f"{old['seconds'] / new['seconds']:>8.2f}")
 
 

@@ -40,7 +40,6 @@ from . import batched_step
 from .batched_deck import Deck, SineDeck, deck_for, local_moment_factor
 from .batched_step import BatchStep
 from .blas import one_blas_thread
-from .bridge import SUPPORT_ROUNDING
 from .case import BRIDGE_KEYS, Case
 from .coupling import CoupledSystem
 from .events import travel_to_x_m
@@ -103,6 +102,11 @@ class _Stack:
         ``rows`` (...) the scenario of each time."""
         return travel_to_x_m(self.fronts_m(t, rows) - self.offset[rows], self.sign[rows],
                              self.span[rows])
+
+    def travel(self) -> tuple:
+        """(front0, speed0, accel, offset, sign, span (B,)): the axles' motion as
+        ``batched_deck_kernel.positions`` reads it."""
+        return self.front0, self.speed0, self.accel, self.offset, self.sign, self.span[:, 0]
 
     def velocities_m_s(self, t: np.ndarray) -> np.ndarray:
         """Every axle's dx/dt (m/s, signed) at times t (..., B, 1)."""
@@ -243,6 +247,11 @@ def _stack(systems: list[CoupledSystem], grids: list[np.ndarray], deck: Deck) ->
     )
 
 
+def _level(road) -> bool:
+    """Whether a profile is level everywhere: r = r' = 0."""
+    return road.level_until_m == math.inf
+
+
 class _Roads:
     """Road elevation and slope for every scenario, one evaluation per distinct profile."""
 
@@ -252,14 +261,14 @@ class _Roads:
             groups.setdefault(s.event.road, []).append(b)
         self.groups = [(road, np.array(b)) for road, b in groups.items()]
         #: every profile level everywhere (r = r' = 0)
-        self.level = all(road.level_until_m == math.inf for road, _ in self.groups)
+        self.level = all(_level(road) for road, _ in self.groups)
 
     def __call__(self, x: np.ndarray, slope: bool = True):
         """r and r' (None unless ``slope``) at positions x (..., B, A), the scenario axis second
         to last."""
         r, r_slope = np.zeros_like(x), np.zeros_like(x) if slope else None
         for road, b in self.groups:
-            if road.level_until_m == math.inf:  # level everywhere: r = r' = 0
+            if _level(road):
                 continue
             rows = slice(None) if len(b) == x.shape[-2] else b
             r[..., rows, :] = road.elevation_m(x[..., rows, :])
@@ -279,6 +288,14 @@ def compiled_backend() -> str:
     """The fastest backend this machine has: "numba" where Numba is installed, else "numpy"
     (Numba is not imported here)."""
     return "numba" if importlib.util.find_spec("numba") is not None else "numpy"
+
+
+def resolve_backend(backend: str | None) -> str:
+    """``backend``, checked (``check_backend``), or where None the fastest this machine has
+    (``compiled_backend``)."""
+    backend = compiled_backend() if backend is None else backend
+    check_backend(backend)
+    return backend
 
 
 def check_backend(backend: str) -> None:
@@ -370,7 +387,6 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
         from . import batched_deck_kernel
 
         at_points = partial(batched_deck_kernel.at_points, deck)
-        geometry = (beam.span_m, beam.dx_m, beam.elements, SUPPORT_ROUNDING * beam.span_m)
     else:
         at_points = deck.at_points
 
@@ -439,8 +455,7 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
             from .batched_step_kernel import Motion, advance
 
             both_x = batched_deck_kernel.positions(
-                both_t.ravel(), np.tile(np.arange(len(alive)), 2 * n), cur.front0,
-                cur.speed0, cur.accel, cur.offset, cur.sign, cur.span[:, 0]
+                both_t.ravel(), np.tile(np.arange(len(alive)), 2 * n), *cur.travel()
             ).reshape(2 * n, len(alive), -1)
             if roads.level:
                 road = np.zeros((4, 0, *cur.P0.shape))
@@ -451,7 +466,7 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
             motion = Motion(cur.times[:, first - 1:chunk.stop], (both_x[:n], both_x[n:]),
                             cur.speed0, cur.accel, cur.sign,
                             (deck.interpolation, deck.curvature_interpolation),
-                            geometry, road, st.rates)
+                            batched_deck_kernel.geometry(beam), road, st.rates)
             state, ahead_forces, kept_iterations = advance(
                 stepper, scheme, prepared, state, motion, forces, cur.P0, cur.kt, cur.ct,
                 beam.dx_m, cur.uplift, cur.mass, travel, record.kept_by_kernel(first, alive))
@@ -621,19 +636,13 @@ class _Recorder:
         rows = np.broadcast_to(b, np.shape(s))
         return self.kernel.positions(
             np.ascontiguousarray(st.times[b, s]).ravel(), np.ascontiguousarray(rows).ravel(),
-            st.front0, st.speed0, st.accel, st.offset, st.sign, st.span[:, 0]
-        ).reshape(*np.shape(s), -1)
+            *st.travel()).reshape(*np.shape(s), -1)
 
     def _weights(self, x):
         """``Beam.point_weights`` of the axles' positions x (..., A)."""
         if self.kernel is None:
             return self.beam.point_weights(x)
-        beam, layout = self.beam, self.beam.layout
-        points = np.ascontiguousarray(x).reshape(-1, x.shape[-1])
-        weights = self.kernel.point_weights(
-            points, beam.moving_nodes, layout.first, layout.last, layout.n, beam.span_m,
-            beam.dx_m, beam.elements, SUPPORT_ROUNDING * beam.span_m)
-        return tuple(w.reshape(x.shape) for w in weights)
+        return self.kernel.weights_of(self.beam, x)
 
     def _loads(self, s, b):
         """Positions (..., A) and the load sets (..., A, K) of steps s of scenarios b: the tyre
@@ -832,7 +841,7 @@ class _Recorder:
         """``_sweep`` of the simple span without watched nodes in one compiled pass
         (``batched_deck_kernel.sweep``): the moment bounds and the responses' bounds and
         reactions."""
-        st, deck, beam = self.st, self.deck, self.beam
+        st, deck = self.st, self.deck
         peaks = None
         if self.envelopes:  # each vehicle's static peaks, group by group side by side
             group = np.zeros((len(self.envelopes), len(st.steps)), np.int64)
@@ -846,12 +855,9 @@ class _Recorder:
                               np.int64)
             peaks = (fronts, group, np.cumsum([0] + [len(b) for b in breaks]),
                      np.concatenate(breaks), np.concatenate(bounds, axis=1))
-        layout = beam.layout
         upper, dynamic, static, moving, shear, reaction, static_reaction = self.fields.sweep(
-            deck, (beam.moving_nodes, layout.first, layout.last, layout.n),
-            np.ascontiguousarray(st.times), st.steps,
-            (st.front0, st.speed0, st.accel, st.offset, st.sign, st.span[:, 0]), self.forces,
-            st.P0, st.vehicle == 0, self.sets, peaks, self.modal, self.acceleration, st.m,
+            deck, np.ascontiguousarray(st.times), st.steps, st.travel(), self.forces, st.P0,
+            st.vehicle == 0, self.sets, peaks, self.modal, self.acceleration, st.m,
             self.scale, st.mu[:, 0] * deck.dx)
         return upper, {"dynamic": dynamic, "static": static, "moving": moving, "shear": shear,
                        "reaction": reaction, "static_reaction": static_reaction}

@@ -9,7 +9,7 @@ The positions, weights, interpolation and static fields are the NumPy path's ari
 order (the running sums of ``SineDeck.running_moment``), unfused, so they round the same way:
 the element an axle is on decides its slope and curvature, so its x must be NumPy's to the
 bit. They are entered from Python: a function the fused step calls is compiled with the
-step's flags, so the step inlines only ``element_at``, whose operations fusion cannot change.
+step's flags, so the step inlines only ``table_row``, whose operations fusion cannot change.
 The modal fields
 Σ_j c_j S_j are summed mode by mode and agree with NumPy's to rounding. Forces in N, moments in
 N·m, deflections EI times m (``deflection_scale`` divides), SI units.
@@ -38,18 +38,43 @@ def element_at(x, span, dx, elements, margin):
     return int(node), scaled - node, inside
 
 
+@inlined
+def table_row(x, span, dx, elements, margin):
+    """A point's row of an interpolation table (``Deck._interpolation``: its element's left
+    node, or ``elements``, a row of zeros, off the deck) and ξ."""
+    node, xi, inside = element_at(x, span, dx, elements, margin)
+    return (node if inside else elements), xi
+
+
+def geometry(beam) -> tuple:
+    """The deck's (span, Δx (m), elements, the support rounding margin (m)) as the compiled
+    placement of a point (``element_at``) reads them."""
+    return beam.span_m, beam.dx_m, beam.elements, SUPPORT_ROUNDING * beam.span_m
+
+
+def layout(beam) -> tuple:
+    """(moving nodes (N + 1,), first and last unknown node, unknowns) as ``_weights_at``
+    reads them (``Beam.point_weights``)."""
+    lay = beam.layout
+    return beam.moving_nodes, lay.first, lay.last, lay.n
+
+
+def weights_of(beam, x_m: np.ndarray) -> tuple:
+    """``Beam.point_weights`` of points x (..., A): (i, w_i, w_{i+1}), each (..., A)."""
+    points = np.ascontiguousarray(x_m).reshape(-1, x_m.shape[-1])
+    weights = point_weights(points, *layout(beam), *geometry(beam))
+    return tuple(w.reshape(x_m.shape) for w in weights)
+
+
 def at_points(deck, x_m: np.ndarray, slopes: bool, curvatures: bool = False):
     """``Deck.at_points``: ψ_j (..., J) of the integrated modes at points x, their slopes
     dψ_j/dx (1/m) with ``slopes`` and the curvature table's values with ``curvatures`` (else
     None), linear between nodes, zero off the deck."""
     beam = deck.beam
-    margin = SUPPORT_ROUNDING * beam.span_m
     points = np.ascontiguousarray(x_m).ravel()
-    psi, rise = _interpolated(points, deck.interpolation, beam.span_m, beam.dx_m,
-                              beam.elements, margin)
-    kappa = (_interpolated(points, deck.curvature_interpolation, beam.span_m, beam.dx_m,
-                           beam.elements, margin)[0].reshape(*x_m.shape, -1)
-             if curvatures else None)
+    psi, rise = _interpolated(points, deck.interpolation, *geometry(beam))
+    kappa = (_interpolated(points, deck.curvature_interpolation, *geometry(beam))[0]
+             .reshape(*x_m.shape, -1) if curvatures else None)
     shape = (*x_m.shape, deck.modes)
     return (psi.reshape(shape), (rise / beam.dx_m).reshape(shape) if slopes else None, kappa)
 
@@ -112,8 +137,7 @@ def _interpolated(x, table, span, dx, elements, margin):
     J = table.shape[1] // 2
     value, rise = np.empty((len(x), J)), np.empty((len(x), J))
     for k in range(len(x)):
-        node, xi, inside = element_at(x[k], span, dx, elements, margin)
-        row = node if inside else elements
+        row, xi = table_row(x[k], span, dx, elements, margin)
         for j in range(J):
             rise[k, j] = table[row, J + j]
             value[k, j] = rise[k, j] * xi + table[row, j]
@@ -281,7 +305,7 @@ def loaded_maxima(coordinates, i, wl, wr, loads, shapes, x, span, local, field_b
     return value, node, upper, statics
 
 
-def sweep(deck, layout, times, steps, axles, forces, loads, first_only, sets, peaks, modal,
+def sweep(deck, times, steps, axles, forces, loads, first_only, sets, peaks, modal,
           acceleration, factors, scale, inertia):
     """The maxima search's pass over every step of every scenario on the simple span without
     watched nodes (``batched._Recorder._sweep``), in one call: per (step, scenario) the moment
@@ -290,25 +314,22 @@ def sweep(deck, layout, times, steps, axles, forces, loads, first_only, sets, pe
     (S + 1, B) each, and per scenario and support the largest |reaction|, reaction and static
     loads' reaction (B, supports) over its steps.
 
-    ``layout``: (moving nodes, first, last, unknowns) of ``Beam.point_weights``; ``times``
-    (B, S + 1) and ``steps`` (B,) the grids; ``axles`` (front0, speed0, accel, offset, sign,
-    span) as in ``positions``; ``forces`` (S + 1, B, A) the recorded tyre forces and ``loads``
-    (B, A) the static ones, ``first_only`` (A,) the first vehicle's axles; ``peaks`` None or
-    (per vehicle its front axle (V,), per vehicle and scenario its ``SineDeck.static_peaks``
-    (V, B) as an index into the breakpoints' and bounds' starts (G + 1,), the breakpoints
-    and the bounds (2, ·) of every group side by side); ``modal``, ``acceleration``
-    (S + 1, B, J) the record; per scenario ``factors`` (B, J), ``scale`` (B,) and ``inertia``
-    (B,) μΔx."""
+    ``times`` (B, S + 1) and ``steps`` (B,) the grids; ``axles`` (front0, speed0, accel,
+    offset, sign, span) as in ``positions``; ``forces`` (S + 1, B, A) the recorded tyre forces
+    and ``loads`` (B, A) the static ones, ``first_only`` (A,) the first vehicle's axles;
+    ``peaks`` None or (per vehicle its front axle (V,), per vehicle and scenario its
+    ``SineDeck.static_peaks`` (V, B) as an index into the breakpoints' and bounds' starts
+    (G + 1,), the breakpoints and the bounds (2, ·) of every group side by side); ``modal``,
+    ``acceleration`` (S + 1, B, J) the record; per scenario ``factors`` (B, J), ``scale`` (B,)
+    and ``inertia`` (B,) μΔx."""
     beam = deck.beam
-    moves, first, last, unknowns = layout
     if peaks is None:
         peaks = (np.zeros(0, np.int64), np.zeros((0, len(steps)), np.int64),
                  np.zeros(1, np.int64), np.zeros(0), np.zeros((2, 0)))
     return _sweep(times, steps, *axles, forces, loads, first_only, sets, *peaks, modal,
                   acceleration, factors, scale, inertia, deck.peaks, deck.reaction_shapes,
-                  beam.reaction_influence, beam.span_m, beam.dx_m, beam.elements,
-                  SUPPORT_ROUNDING * beam.span_m, deck.local, deck.field_bound, moves, first,
-                  last, unknowns)
+                  beam.reaction_influence, *geometry(beam), deck.local, deck.field_bound,
+                  *layout(beam))
 
 
 @compiled

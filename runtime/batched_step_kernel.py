@@ -22,7 +22,7 @@ import numba
 import numpy as np
 
 from . import batched_step
-from .batched_deck_kernel import element_at
+from .batched_deck_kernel import table_row
 from .batched_step import FIXED_POINT_MAX_CONTRACTION, FIXED_POINT_RTOL
 
 compiled = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
@@ -222,8 +222,7 @@ def _place(x_m, t, i, speed0, accel, sign, table, curvature_table, geometry, rat
     J = psi.shape[1]
     for x in range(len(velocity)):
         velocity[x] = sign[i, x] * (speed0[i, x] + accel[i, x] * t)
-        node, xi, inside = element_at(x_m[x], deck_span, dx, elements, margin)
-        row = node if inside else elements
+        row, xi = table_row(x_m[x], deck_span, dx, elements, margin)
         for m in range(J):
             rise = table[row, J + m]
             psi[x, m] = rise * xi + table[row, m]

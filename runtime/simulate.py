@@ -87,10 +87,9 @@ def simulate_many(cases: list[Case | dict | str | Path], *, batch_size: int = 12
     (``batched.compiled_backend``). One crossing (``simulate``) keeps the NumPy step, as
     Numba's import costs more than it saves there.
     """
-    from .batched import check_backend, compiled_backend, simulate_batch
+    from .batched import resolve_backend, simulate_batch
 
-    backend = compiled_backend() if backend is None else backend
-    check_backend(backend)
+    backend = resolve_backend(backend)
 
     if not isinstance(cases, (list, tuple)):
         raise InputError("cases", cases, "a list of cases (paths, dicts or Case objects)")

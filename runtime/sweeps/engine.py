@@ -158,10 +158,9 @@ def run_plan(plan: Plan, folder: OutputFolder, executor, *, progress: bool = Tru
     Numba is installed)."""
     from tqdm import tqdm
 
-    from ..batched import check_backend, compiled_backend
+    from ..batched import resolve_backend
 
-    backend = compiled_backend() if backend is None else backend
-    check_backend(backend)
+    backend = resolve_backend(backend)
     timing = Timing(started=time.perf_counter(), backend=backend)
     folder.check()
     items = validate(plan, progress)

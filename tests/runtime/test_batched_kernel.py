@@ -152,7 +152,6 @@ def test_the_axles_positions_and_point_weights_are_numpys_bit_for_bit(preset):
     from vbigen.runtime import batched_deck_kernel
     from vbigen.runtime.batched import _stack
     from vbigen.runtime.batched_deck import deck_for
-    from vbigen.runtime.bridge import SUPPORT_ROUNDING
     from vbigen.runtime.coupling import CoupledSystem
 
     vehicles = [{"model": "paper-truck", "speed": 17.0, "x0": -12.0, "acceleration": 1.5},
@@ -171,9 +170,6 @@ def test_the_axles_positions_and_point_weights_are_numpys_bit_for_bit(preset):
     x = np.concatenate([theirs.ravel(), np.arange(41) * span / 40,
                         [span * (1 + 1e-10), -1e-10 * span, span * (1 + 1e-8), -span]])
     x = x[:len(x) // 4 * 4].reshape(-1, 4)
-    layout = beam.layout
-    compiled = batched_deck_kernel.point_weights(
-        x, beam.moving_nodes, layout.first, layout.last, layout.n, span, beam.dx_m,
-        beam.elements, SUPPORT_ROUNDING * span)
-    for mine, numpy_ in zip(compiled, beam.point_weights(x), strict=True):
+    for mine, numpy_ in zip(batched_deck_kernel.weights_of(beam, x), beam.point_weights(x),
+                            strict=True):
         assert mine.shape == numpy_.shape and np.array_equal(mine, numpy_)

@@ -75,9 +75,13 @@ def advance(stepper, scheme, prepared, state, motion, known, P0, kt, ct, dx, upl
     for s, slot in enumerate(slots):
         packed[:, s, :slot.shape[1]] = slot
     beam = beam.copy()
+    # what the structure lacks is passed as None: the compiled step is specialised to it
     masses = stepper.masses
-    convective = np.zeros(A, np.bool_) if masses is None else masses.convective
-    flags = np.array([motion.rates, masses is not None, bool(convective.any())])
+    if masses is None:
+        mass = accel = convective = None
+    else:
+        accel = np.zeros((B, A)) if accel is None else accel
+        convective = masses.convective if masses.convective.any() else None
     operator, gamma = prepared["beam"]
     free, transfer, wheels = prepared["slots"]
     forces, iterations = np.empty((n, B, A)), np.empty((n, B), np.int64)
@@ -86,9 +90,8 @@ def advance(stepper, scheme, prepared, state, motion, known, P0, kt, ct, dx, upl
               np.array([scheme.theta, scheme.beta, scheme.gamma]), prepared["rhs"],
               prepared["inverse"], prepared["inverse_norm"], prepared["flexibility"],
               prepared["scaled"], prepared["a"], prepared["b"], prepared["bh2"][:, 0],
-              prepared["gh"][:, 0], P0, kt, ct, float(dx), uplift,
-              np.zeros((B, A)) if mass is None else mass,
-              np.zeros((B, A)) if accel is None else accel, convective, flags,
+              prepared["gh"][:, 0], P0, kt, ct if motion.rates else None, float(dx), uplift,
+              mass, accel, convective,
               motion.arrays(), known, batched_step.MAX_ACTIVE_SET_ITERATIONS)
     # the state is advanced in place: beam and packed are this call's own contiguous arrays
     _chunk(beam, packed, *_contiguous(inputs), record.arrays(), forces, iterations)
@@ -203,11 +206,11 @@ def _dot(row, vector):
 
 
 @inlined
-def _mass_acceleration(psi, dpsi, kappa, v, accel, q, q_rate, q_acc, convective, has_convective):
+def _mass_acceleration(psi, dpsi, kappa, v, accel, q, q_rate, q_acc, convective):
     """a of the axle's moving mass (``batched_step.Masses.acceleration``): ψ·q̈, plus
     2vψ'·q̇ + v²κ·q + v̇ψ'·q where ``convective``."""
     a = _dot(psi, q_acc)
-    if has_convective and convective:
+    if convective:
         a += 2 * v * _dot(dpsi, q_rate) + v * v * _dot(kappa, q) + accel * _dot(dpsi, q)
     return a
 
@@ -235,12 +238,18 @@ def _place(x_m, t, i, speed0, accel, sign, table, curvature_table, geometry, rat
 @compiled
 def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, widths, h, dt,
            scheme, rhs0, inverse, inverse_norm, flexibility, scaled, a, b, bh2, gh, P0, kt, ct,
-           dx, uplift, mass, accel, convective, flags, motion, known, max_iterations, record,
+           dx, uplift, mass, accel, convective, motion, known, max_iterations, record,
            forces_out, iterations_out):
     """``advance``'s steps, scenario by scenario: the state after them into ``beam`` and
     ``slots``, each step into ``record`` (``Record``) and the forces at t_{n+θ} and
-    iterations into the last two."""
-    has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
+    iterations into the last two.
+
+    What the structure lacks comes as None: ``ct`` where no rates are read (no damper, no
+    convective mass), ``mass`` and ``accel`` without moving masses, ``convective`` where none
+    is. None being a type of its own, each is a constant of the compiled step, which then has
+    no code for what is absent."""
+    has_rates, has_masses, has_convective = (ct is not None, mass is not None,
+                                             convective is not None)
     theta, beta, gamma_ = scheme[0], scheme[1], scheme[2]
     (times, x_ahead, x_end, speed0, travel, sign, table, curvature_table, geometry,
      road_ahead, road_slope_ahead, road_end, road_slope_end) = motion
@@ -302,7 +311,7 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
                 if has_masses:
                     value += mass[i, x] * _mass_acceleration(
                         psi[x], dpsi[x], kappa[x], v[x], accel[i, x], modes[0], modes[1],
-                        modes[2], convective[x], has_convective)
+                        modes[2], has_convective and convective[x])
                 rhs[x] = value
                 # the deck's part's coefficients (batched_step._deck_coefficients)
                 c0[x], c1[x], c2[x] = a[i, x], b[i, x] * v[x] if has_rates else 0.0, 0.0
@@ -356,7 +365,8 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
                 exact = exact or (uplift[i, x] and forces[x] <= 0)
             if exact:
                 iterations = _active_set(i, psi, dpsi, kappa, grid, scaled, flexibility, a,
-                                         c0, c1, c2, rhs, uplift, flags, max_iterations, forces)
+                                         c0, c1, c2, rhs, uplift, has_rates, has_masses,
+                                         has_convective, max_iterations, forces)
             # to t_{n+1} (eqs 22–24)
             for m in range(J):
                 load = _dot(psi[:, m], forces) / dx
@@ -379,8 +389,7 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
                    kappa_end, v_end)
             r, r_slope = (road_end[j, i], road_slope_end[j, i]) if on_road else (level, level)
             _axle_forces(i, psi_end, dpsi_end, kappa_end, v_end, r, r_slope, q, u, P0, kt, ct,
-                         mass, accel, uplift, wheels, dofs, slot_of, within, convective, flags,
-                         grid)
+                         mass, accel, uplift, wheels, dofs, slot_of, within, convective, grid)
             step, row = first_step + j, batch_rows[i]
             for m in range(J):
                 load = _dot(psi_end[:, m], grid)
@@ -395,10 +404,11 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
 
 @inlined
 def _axle_forces(i, psi, dpsi, kappa, v, r, r_slope, q, u, P0, kt, ct, mass, accel, uplift,
-                 wheels, dofs, slot_of, within, convective, flags, out):
+                 wheels, dofs, slot_of, within, convective, out):
     """``BatchStep.axle_forces`` of scenario i at the state (q, u) with the axles' kinematics
     (ψ, ψ', κ, dx/dt, road r and r'): into ``out``."""
-    has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
+    has_rates, has_masses, has_convective = (ct is not None, mass is not None,
+                                             convective is not None)
     for x in range(len(out)):
         s, w, d = slot_of[x], within[x], dofs[slot_of[x]]
         wheel = wheels[i, s]
@@ -409,16 +419,15 @@ def _axle_forces(i, psi, dpsi, kappa, v, r, r_slope, q, u, P0, kt, ct, mass, acc
         if has_masses:
             force += mass[i, x] * _mass_acceleration(psi[x], dpsi[x], kappa[x], v[x],
                                                      accel[i, x], q[0], q[1], q[2],
-                                                     convective[x], has_convective)
+                                                     has_convective and convective[x])
         out[x] = max(force, 0.0) if uplift[i, x] else force
 
 
 @compiled
 def _active_set(i, psi, dpsi, kappa, contact, scaled, flexibility, a, c0, c1, c2, rhs,
-                uplift, flags, max_iterations, forces):
+                uplift, has_rates, has_masses, has_convective, max_iterations, forces):
     """``batched_step.active_set`` for scenario i, from the contact set of the forces
     ``contact`` at t_n: the forces into ``forces``; returns the iterations."""
-    has_rates, has_masses, has_convective = flags[0], flags[1], flags[2]
     A, J = len(rhs), len(scaled[i])
     active = np.empty(A, np.bool_)
     for x in range(A):

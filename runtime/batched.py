@@ -933,19 +933,35 @@ class _Recorder:
         ``upper`` (S + 1, B, R·K).
 
         Three passes: the bounds; exact values (``_at_loads``) at the steps whose bound of
-        some (span, set) reaches its exact value at that one's most promising step; every
-        node for the steps whose loaded-node bound still exceeds the best found."""
+        some (span, set) reaches its exact value at that one's most promising step, the
+        largest bounds first, each only while some bound still reaches its target's best value
+        found (a tie is never left out); every node for the steps whose loaded-node bound
+        still exceeds the best found."""
         deck, B, T = self.deck, upper.shape[1], upper.shape[2]
         promising = np.argmax(upper, axis=0)                           # (B, T)
         value, _, _, statics = self._at_loads(promising.ravel(), np.repeat(np.arange(B), T))
-        exact = np.concatenate([value[..., None], statics], axis=2).reshape(B, T, T).diagonal(
-            axis1=1, axis2=2)  # target k's exact maximum at its most promising step: (B, T)
-        steps, scenarios = np.nonzero((upper + _rounding(upper) >= exact[None]).any(axis=2))
+        reached = np.concatenate([value[..., None], statics], axis=2).reshape(B, T, T).diagonal(
+            axis1=1, axis2=2).copy()  # target k's exact maximum at its most promising step
+        reach = upper + _rounding(upper)
+        steps, scenarios = np.nonzero((reach >= reached[None]).any(axis=2))
+        # the most promising rows first: the largest excess of a bound over its target's value
+        excess = ((reach[steps, scenarios] - reached[scenarios])
+                  / np.maximum(np.abs(reached[scenarios]), np.finfo(float).tiny)).max(axis=1)
+        order = np.argsort(-excess, kind="stable")
+        steps, scenarios = steps[order], scenarios[order]
         size = ROWS // 4 if deck.full_fields else ROWS
-        parts = [self._at_loads(steps[a:a + size], scenarios[a:a + size])
-                 for a in range(0, len(steps), size)]
-        value, node_at, loaded_upper, statics = (np.concatenate(p) for p in zip(*parts,
-                                                                                 strict=True))
+        parts = []
+        for a in range(0, len(steps), size):
+            s, b = steps[a:a + size], scenarios[a:a + size]
+            may = (reach[s, b] >= reached[b]).any(axis=1)
+            s, b = s[may], b[may]
+            if len(s):
+                part = self._at_loads(s, b)
+                exact = np.concatenate([part[0][..., None], part[3]], axis=2).reshape(len(s), T)
+                np.maximum.at(reached, b, exact)  # the best found so far of every target
+                parts.append((s, b, *part))
+        steps, scenarios, value, node_at, loaded_upper, statics = (
+            np.concatenate(p) for p in zip(*parts, strict=True))
         best, node, t_max = self._first_largest_per_span(steps, scenarios, value, node_at,
                                                            t, B)
         static = np.full((B, len(deck.spans), self.sets - 1), -np.inf)

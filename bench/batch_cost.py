@@ -4,8 +4,8 @@
 
 Runs the first 8, 32, 120 and 240 congestion runs of the largest chunk on 25 m and 70 m (the
 study's resolution, one process, best CPU time of two) and fits time per step of the longest
-case = overhead + B × time per scenario-step, the two constants ``STEP_OVERHEAD_S`` and
-``SCENARIO_STEP_S`` of ``runtime/sweeps/chunking.py``, on the batched step's backend that
+case = overhead + B × time per scenario-step, the two constants of ``BATCH_COST_S`` in
+``runtime/sweeps/chunking.py``, on the batched step's backend that
 sweeps and studies use by default (``batched.compiled_backend``) or the one given.
 """
 

@@ -1,11 +1,12 @@
 """Cutting a plan into chunks: runs of one structure and similar length per batch.
 
 A batch of the batched runtime advances until its longest case ends, so runs of one structure
-are sorted by their number of steps and cut where the estimated batch time — ``STEP_OVERHEAD_S``
-a step plus ``SCENARIO_STEP_S`` per scenario, times the longest case's steps — summed over the
-chunks is least, with at most ``CHUNK_CASES`` runs and ``CHUNK_SCENARIO_STEPS`` per chunk.
-Runs of the one-case solvers (reference, Newton) are chunks of their own. The cut depends on
-the plan alone, never on the executor.
+are sorted by their number of steps and cut where the estimated batch time — a time per step
+plus a time per scenario-step times the batch size, times the longest case's steps
+(``BATCH_COST_S``) — summed over the chunks is least, with at most ``CHUNK_CASES`` runs and
+``CHUNK_SCENARIO_STEPS`` per chunk. Runs of the one-case solvers (reference, Newton) are chunks
+of their own. The cut depends on the plan alone (NumPy's cost model), never on the executor or
+the backend; the estimate printed before a run is the backend's.
 """
 
 from __future__ import annotations
@@ -19,10 +20,10 @@ CHUNK_SCENARIO_STEPS = 2_000_000
 """At most this many scenario-steps (cases × steps of the longest) per chunk: the batched
 solver keeps about 150 bytes per scenario-step for the maxima at the end, so a chunk's records
 stay near 300 MB."""
-STEP_OVERHEAD_S = 1.3e-4
-SCENARIO_STEP_S = 7.3e-6
-"""Cost model of a batch (s per step, s per scenario-step), fitted by ``bench/batch_cost.py``
-on one core; it cuts the chunks and gives the printed estimate."""
+BATCH_COST_S = {"numpy": (1.3e-4, 7.3e-6), "numba": (1.7e-5, 4.1e-6)}
+"""Cost model of a batch on each backend of the batched step: (s per step, s per
+scenario-step), fitted by ``bench/batch_cost.py --backend B`` on one core (for "numba" the mean
+of its two spans' fits). NumPy's cuts the chunks; each gives its backend's printed estimate."""
 ONE_CASE_STEP_S = 1.5e-3
 """Time per step of the reference and Newton solvers at the paper's resolution, for the
 estimate only."""
@@ -65,7 +66,7 @@ def _cuts(steps: list[int]) -> list[tuple[int, int]]:
         for size in range(1, min(CHUNK_CASES, stop) + 1):
             if size > 1 and size * longest > CHUNK_SCENARIO_STEPS:
                 break
-            time_s = best[stop - size] + longest * (STEP_OVERHEAD_S + SCENARIO_STEP_S * size)
+            time_s = best[stop - size] + _batch_time_s(longest, size, "numpy")
             if time_s < best[stop]:
                 best[stop], start[stop] = time_s, stop - size
     cuts, stop = [], len(steps)
@@ -75,8 +76,14 @@ def _cuts(steps: list[int]) -> list[tuple[int, int]]:
     return cuts[::-1]
 
 
-def estimated_time_s(chunk: list[Item]) -> float:
-    """The cost model's time of one chunk (s), on an otherwise idle core."""
+def estimated_time_s(chunk: list[Item], backend: str = "numpy") -> float:
+    """The cost model's time of one chunk (s) on ``backend``, on an otherwise idle core."""
     if not chunk[0].batched:
         return sum(item.steps for item in chunk) * ONE_CASE_STEP_S
-    return max(item.steps for item in chunk) * (STEP_OVERHEAD_S + SCENARIO_STEP_S * len(chunk))
+    return _batch_time_s(max(item.steps for item in chunk), len(chunk), backend)
+
+
+def _batch_time_s(steps: int, cases: int, backend: str) -> float:
+    """``BATCH_COST_S``'s time (s) of a batch of ``cases`` whose longest takes ``steps``."""
+    per_step_s, per_scenario_step_s = BATCH_COST_S[backend]
+    return steps * (per_step_s + per_scenario_step_s * cases)

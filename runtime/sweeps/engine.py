@@ -180,7 +180,7 @@ def run_plan(plan: Plan, folder: OutputFolder, executor, *, progress: bool = Tru
                       [(r.run_id, r.case, r.history) for r in chosen], backend))
     timing.runs_total, timing.runs_reused = len(plan), len(done)
     timing.workers = executor.workers
-    estimate = sum(estimated_time_s([items[todo_items[i]] for i in c]) for c in cut)
+    estimate = sum(estimated_time_s([items[todo_items[i]] for i in c], backend) for c in cut)
     echo(f"{plan.name}: {len(plan)} runs, {len(done)} already finished in {store.directory}, "
          f"{len(todo_items)} to run in {len(tasks)} chunks on {executor.workers} worker(s), "
          f"roughly {_duration(estimate / max(1, min(executor.workers, len(tasks))))} on idle "

@@ -198,6 +198,32 @@ def test_without_resume_only_the_manifest_files_are_removed(tmp_path, monkeypatc
     assert (tmp_path / "mine.txt").read_text() == "the user's"
 
 
+def test_the_printed_estimate_is_the_backends(tmp_path, monkeypatch):
+    """Each backend of the batched step has a cost model, and the estimate printed before the
+    full study runs is the chosen backend's: the compiled step's is the lesser."""
+    from vbigen.runtime.batched import BACKENDS, compiled_backend
+    from vbigen.runtime.sweeps.chunking import BATCH_COST_S
+
+    assert set(BATCH_COST_S) == set(BACKENDS)
+    if compiled_backend() != "numba":
+        pytest.skip("the compiled step needs Numba")
+
+    def refuse(task):
+        raise RuntimeError("stop before running")
+
+    monkeypatch.setattr(engine, "execute_chunk", refuse)
+    estimates = {}
+    for backend in BACKENDS:
+        said = []
+        with pytest.raises(RuntimeError, match="stop before running"):
+            paper.run_study(tmp_path / backend, workers=1, progress=False, echo=said.append,
+                            backend=backend)
+        (line,) = [text for text in said if "roughly" in text]
+        number, unit = line.split("roughly ")[1].split()[:2]
+        estimates[backend] = float(number) * (60 if unit == "min" else 1)
+    assert estimates["numba"] < estimates["numpy"]
+
+
 @pytest.mark.parametrize("profile", ["smooth", "sine"])
 def test_full_resolution_cells_equal_a_direct_simulation(quick, profile):
     """Quick keeps the paper's resolution for one truck on 15 m: its cells are those runs."""

@@ -1035,7 +1035,8 @@ class _Recorder:
                              float(more["deflection"][b]), float(more["static_deflection"][b]),
                              float(more["acceleration"][b]), int(more["acceleration_node"][b]),
                              float(more["t_acceleration"][b]), tuple(more["shear"][b]),
-                             tuple(more["static_reaction"][b]), self.forces[:n, b], spans,
+                             tuple(more["static_reaction"][b]),
+                             np.ascontiguousarray(self.forces[:n, b]), spans,
                              supports))
         return out
 

@@ -53,6 +53,7 @@ from .results import (
     axle_reactions,
     midspan_unknown,
 )
+from .road import Sine
 from .stepping import ConvergenceError, describe_axle
 
 
@@ -263,6 +264,18 @@ class _Roads:
         #: every profile level everywhere (r = r' = 0)
         self.level = all(_level(road) for road, _ in self.groups)
 
+    def sines(self) -> np.ndarray | None:
+        """Where every profile is a sine (``road.Sine``) or level, per scenario (B, 4) its
+        amplitude and wavelength (m) and the x (m) from and to which it lies (a level one
+        nowhere); else None."""
+        if not all(isinstance(road, Sine) or _level(road) for road, _ in self.groups):
+            return None
+        out = np.tile([0.0, 1.0, math.inf, -math.inf], (sum(len(b) for _, b in self.groups), 1))
+        for road, b in self.groups:
+            if not _level(road):
+                out[b] = (road.amplitude_m, road.wavelength_m, *road.extent_m)
+        return out
+
     def __call__(self, x: np.ndarray, slope: bool = True):
         """r and r' (None unless ``slope``) at positions x (..., B, A), the scenario axis second
         to last."""
@@ -457,16 +470,17 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
             both_x = batched_deck_kernel.positions(
                 both_t.ravel(), np.tile(np.arange(len(alive)), 2 * n), *cur.travel()
             ).reshape(2 * n, len(alive), -1)
-            if roads.level:
+            sines = np.zeros((0, 4)) if roads.level else roads.sines()
+            if sines is not None:  # level or sines: the kernel reads them at the axles
                 road = np.zeros((4, 0, *cur.P0.shape))
             else:
                 r, r_slope = roads(both_x, slope=st.rates)
                 r_slope = np.zeros_like(r) if r_slope is None else r_slope
-                road = (r[:n], r_slope[:n], r[n:], r_slope[n:])
+                road, sines = (r[:n], r_slope[:n], r[n:], r_slope[n:]), np.zeros((0, 4))
             motion = Motion(cur.times[:, first - 1:chunk.stop], (both_x[:n], both_x[n:]),
                             cur.speed0, cur.accel, cur.sign,
                             (deck.interpolation, deck.curvature_interpolation),
-                            batched_deck_kernel.geometry(beam), road, st.rates)
+                            batched_deck_kernel.geometry(beam), (*road, sines), st.rates)
             state, ahead_forces, kept_iterations = advance(
                 stepper, scheme, prepared, state, motion, forces, cur.P0, cur.kt, cur.ct,
                 beam.dx_m, cur.uplift, cur.mass, travel, record.kept_by_kernel(first, alive))

@@ -130,9 +130,11 @@ class Motion:
     element an axle is on decides its slope and curvature, so x is the NumPy path's to the
     bit), their speed0 and accel along their travel and their sign (B, A), the deck's
     interpolation tables (``Deck.interpolation``, ``Deck.curvature_interpolation``) and
-    geometry (span, Δx, elements, the support rounding margin, m) and the road's elevation
-    and slope at t_{n+θ} and t_{n+1} (n, B, A each; (0, B, A) where every profile is level);
-    ``rates`` whether slopes and velocities are read."""
+    geometry (span, Δx, elements, the support rounding margin, m) and the road: its
+    elevation and slope at t_{n+θ} and t_{n+1} (n, B, A each; (0, B, A) where the kernel
+    reads it itself) and the sines it reads (``batched._Roads.sines``, (B, 4); (0, 4) where
+    it is given or every profile is level); ``rates`` whether slopes and velocities are
+    read."""
 
     def __init__(self, times, x, speed0, accel, sign, tables, geometry, roads, rates: bool):
         self.times, self.x, self.rates = times, x, rates
@@ -216,6 +218,22 @@ def _mass_acceleration(psi, dpsi, kappa, v, accel, q, q_rate, q_acc, convective)
 
 
 @inlined
+def _sine_road(x_m, sine, rates, r, r_slope):
+    """``road.Sine`` at the axles' x (m): r = a sin(2πx/λ) and, where ``rates``, its slope
+    r' = a k cos(kx), k = 2π/λ, where it lies (0 elsewhere), of ``sine`` (a, λ, and the x from
+    and to which it lies, m); into (and returns) r and r'."""
+    amplitude, wavelength, low, high = sine[0], sine[1], sine[2], sine[3]
+    wavenumber = 2 * np.pi / wavelength
+    for a in range(len(x_m)):
+        x = x_m[a]
+        lies = x >= low and x <= high
+        r[a] = amplitude * np.sin(2 * np.pi * x / wavelength) if lies else 0.0
+        if rates:
+            r_slope[a] = amplitude * wavenumber * np.cos(wavenumber * x) if lies else 0.0
+    return r, r_slope
+
+
+@inlined
 def _place(x_m, t, i, speed0, accel, sign, table, curvature_table, geometry, rates,
            curvatures, psi, dpsi, kappa, velocity):
     """Scenario i's axles at x (m) at time t (s): the modes ψ at them, their slopes ψ' (1/m)
@@ -252,8 +270,9 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
                                              convective is not None)
     theta, beta, gamma_ = scheme[0], scheme[1], scheme[2]
     (times, x_ahead, x_end, speed0, travel, sign, table, curvature_table, geometry,
-     road_ahead, road_slope_ahead, road_end, road_slope_end) = motion
-    on_road = road_ahead.shape[0] > 0             # else every profile is level: r = r' = 0
+     road_ahead, road_slope_ahead, road_end, road_slope_end, sines) = motion
+    on_road = road_ahead.shape[0] > 0             # r and r' given at the axles
+    on_sines = sines.shape[0] > 0                 # read here; else every profile is level
     (first_step, batch_rows, modal_rec, acceleration_rec, forces_rec, iterations_rec,
      deflection_rec, keep_deflection, factors, static, node_shape) = record
     n, B, J, A, S = times.shape[1] - 1, beam.shape[0], beam.shape[2], P0.shape[1], len(dofs)
@@ -269,7 +288,7 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
     predicted, predicted_rate = np.empty((S, d_max)), np.empty((S, d_max))
     rhs, forces, deck, trial = np.empty(A), np.empty(A), np.empty(A), np.empty(A)
     c0, c1, c2, modal, column = np.empty(A), np.empty(A), np.empty(A), np.empty(J), np.empty(J)
-    grid, level = np.empty(A), np.zeros(A)
+    grid, level, sine, sine_slope = np.empty(A), np.zeros(A), np.zeros(A), np.zeros(A)
     # the axles at t_{n+θ} and at t_{n+1}: the modes, their slopes and curvatures, dx/dt
     psi, dpsi, kappa, v = np.empty((A, J)), np.zeros((A, J)), np.zeros((A, J)), np.empty(A)
     psi_end, dpsi_end, kappa_end = np.empty((A, J)), np.zeros((A, J)), np.zeros((A, J))
@@ -281,8 +300,11 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
         for j in range(n):
             _place(x_ahead[j, i], times[i, j] + hi, i, speed0, travel, sign, table,
                    curvature_table, geometry, has_rates, has_convective, psi, dpsi, kappa, v)
-            r, r_slope = ((road_ahead[j, i], road_slope_ahead[j, i]) if on_road
-                          else (level, level))
+            r, r_slope = level, level
+            if on_road:
+                r, r_slope = road_ahead[j, i], road_slope_ahead[j, i]
+            elif on_sines:
+                r, r_slope = _sine_road(x_ahead[j, i], sines[i], has_rates, sine, sine_slope)
             # the free steps of the modes (f = 0), and the vehicles' state at t_{n+θ} under
             # f = 0 (eqs 19–21: predicted, then corrected by βh² ẍ_θ and γh ẍ_θ)
             for k in range(rows + 3):
@@ -387,7 +409,11 @@ def _chunk(beam, slots, operator, gamma, free, transfer, wheels, dofs, starts, w
             _place(x_end[j, i], times[i, j + 1], i, speed0, travel, sign, table,
                    curvature_table, geometry, has_rates, has_convective, psi_end, dpsi_end,
                    kappa_end, v_end)
-            r, r_slope = (road_end[j, i], road_slope_end[j, i]) if on_road else (level, level)
+            r, r_slope = level, level
+            if on_road:
+                r, r_slope = road_end[j, i], road_slope_end[j, i]
+            elif on_sines:
+                r, r_slope = _sine_road(x_end[j, i], sines[i], has_rates, sine, sine_slope)
             _axle_forces(i, psi_end, dpsi_end, kappa_end, v_end, r, r_slope, q, u, P0, kt, ct,
                          mass, accel, uplift, wheels, dofs, slot_of, within, convective, grid)
             step, row = first_step + j, batch_rows[i]

@@ -41,10 +41,16 @@ reaches a support, where rounding alone would decide whether its load counts in 
 reactions, or which side of a deck-only road profile's step at the support it sees."""
 
 
+def span_bounds_m(span_m: float) -> tuple[float, float]:
+    """The x (m) from and to which a point is on the span, 0 ≤ x ≤ L (to SUPPORT_ROUNDING)."""
+    margin = SUPPORT_ROUNDING * span_m
+    return -margin, span_m + margin
+
+
 def on_span(x_m: np.ndarray, span_m: float) -> np.ndarray:
     """Whether each axle position is on the span, 0 ≤ x ≤ L (to SUPPORT_ROUNDING)."""
-    margin = SUPPORT_ROUNDING * span_m
-    return (x_m >= -margin) & (x_m <= span_m + margin)
+    low, high = span_bounds_m(span_m)
+    return (x_m >= low) & (x_m <= high)
 
 def _sample(y, weights) -> np.ndarray:
     """w_i y[..., i] + w_{i+1} y[..., i+1] for (i, w_i, w_{i+1}) from Beam.point_weights."""

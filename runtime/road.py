@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..modelgen.errors import InputError, require_keys, require_number
-from .bridge import on_span
+from .bridge import span_bounds_m
 from .limits import MAX_TABLE_POINTS, PLAUSIBLE
 
 
@@ -35,12 +35,16 @@ class Smooth:
         return np.zeros_like(np.asarray(x_m, float))
 
 
+def _extent_m(extent: str, span_m: float) -> tuple[float, float]:
+    """The x (m) from and to which a profile of ``extent`` "bridge" (the deck, 0 ≤ x ≤ L, to
+    rounding: ``on_span``) or "everywhere" lies."""
+    return (-math.inf, math.inf) if extent == "everywhere" else span_bounds_m(span_m)
+
+
 def _on(x: np.ndarray, extent: str, span_m: float) -> np.ndarray:
-    """Where a profile of ``extent`` "bridge" (the deck, 0 ≤ x ≤ L, to rounding: ``on_span``)
-    or "everywhere" lies."""
-    if extent == "everywhere":
-        return np.ones_like(x, bool)
-    return on_span(x, span_m)
+    """Where a profile of ``extent`` lies (``_extent_m``)."""
+    low, high = _extent_m(extent, span_m)
+    return (x >= low) & (x <= high)
 
 
 @dataclass(frozen=True)
@@ -74,6 +78,11 @@ class Sine:
 
     def _on(self, x: np.ndarray) -> np.ndarray:
         return _on(x, self.extent, self.span_m)
+
+    @property
+    def extent_m(self) -> tuple[float, float]:
+        """The x (m) from and to which the sine lies (its ``extent``, to rounding)."""
+        return _extent_m(self.extent, self.span_m)
 
     def elevation_m(self, x_m) -> np.ndarray:
         x = np.asarray(x_m, float)

@@ -111,6 +111,28 @@ def test_compiled_chunks_are_the_step_by_step_solver(batch):
         assert_same_results(chunked, simulate_batch(batch, backend="numba"))
 
 
+@pytest.mark.parametrize("model, params, scheme", [
+    ("quarter-car", {"tyre_damping": 2e3}, "wilson"),  # rates: r' enters the tyre damper
+    ("sprung-mass", {"damping": 0.0}, "newmark"),      # no rates: r alone
+])
+def test_sine_roads_read_in_the_compiled_step_are_numpys(model, params, scheme):
+    """Where every profile is a sine or level, the compiled step reads r and r' itself
+    (``batched._Roads.sines``): on the deck only and everywhere, a level road beside them,
+    the vehicles from the left and from the right, with and without a tyre damper, at
+    t_{n+θ} and t_{n+1} (Wilson-θ: apart)."""
+    roads = [{"profile": "sine", "amplitude": 0.02, "wavelength": 3.0},
+             {"profile": "sine", "amplitude": 0.01, "wavelength": 5.0, "extent": "everywhere"},
+             {"profile": "smooth"}]
+    batch = [case_from_dict({
+        "bridge": {"preset": "paper-15", "elements": 30}, "road": road,
+        "vehicles": [{"model": model, "speed": speed, "x0": -4.0, "direction": direction,
+                      "params": params}],
+        "solver": {"scheme": scheme, "steps_per_crossing": 300}})
+        for road in roads for speed, direction in ((20.0, "right"), (13.0, "left"))]
+    assert batched_module._Roads(batch).sines() is not None  # the kernel reads them
+    assert_agree(simulate_batch(batch, backend="numba"), simulate_batch(batch), agreement(batch))
+
+
 def test_a_failed_step_is_reported_as_by_the_numpy_step(monkeypatch):
     """The same refusal, at the same time, scenario and axle."""
     monkeypatch.setattr(batched_step, "MAX_ACTIVE_SET_ITERATIONS", 1)

@@ -959,8 +959,8 @@ class _Recorder:
         reach = upper + _rounding(upper)
         steps, scenarios = np.nonzero((reach >= reached[None]).any(axis=2))
         # the most promising rows first: the largest excess of a bound over its target's value
-        excess = ((reach[steps, scenarios] - reached[scenarios])
-                  / np.maximum(np.abs(reached[scenarios]), np.finfo(float).tiny)).max(axis=1)
+        # (N·m: the targets are moments of one deck)
+        excess = (reach[steps, scenarios] - reached[scenarios]).max(axis=1)
         order = np.argsort(-excess, kind="stable")
         steps, scenarios = steps[order], scenarios[order]
         size = ROWS // 4 if deck.full_fields else ROWS

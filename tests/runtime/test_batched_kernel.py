@@ -49,9 +49,17 @@ def agreement(batch) -> float:
     return max(AGREEMENT, np.finfo(float).eps * worst)
 
 
-def numbers(summary: dict):
-    """(unit, value) of every number of a ``Result.summary``, the spans' and supports' too."""
+WHERE_ACCELERATION = ("max_acceleration_x", "t_max_acceleration_s")
+"""Where and when the largest |acceleration| is: checked as a tie where they differ
+(``assert_acceleration_ties``)."""
+
+
+def numbers(summary: dict, leave_out=()):
+    """(unit, value) of every number of a ``Result.summary``, the spans' and supports' too,
+    but those named in ``leave_out``."""
     for name, value in summary.items():
+        if name in leave_out:
+            continue
         if name in ("spans", "supports"):
             units = SPAN_UNITS if name == "spans" else SUPPORT_UNITS
             for effect in value:
@@ -64,11 +72,13 @@ def numbers(summary: dict):
                                                    else [value]))
 
 
-def assert_agree(ours, theirs, bound=AGREEMENT):
+def assert_agree(ours, theirs, bound=AGREEMENT, leave_out=()):
     """Every number of the two summaries within ``bound`` of the largest of its unit in the
-    NumPy run (the axle forces' among them); the mid-span histories likewise."""
+    NumPy run (the axle forces' among them), but those named in ``leave_out``; the mid-span
+    histories likewise."""
     for a, b in zip(ours, theirs, strict=True):
-        mine, reference = list(numbers(a.summary())), list(numbers(b.summary()))
+        mine, reference = (list(numbers(a.summary(), leave_out)),
+                           list(numbers(b.summary(), leave_out)))
         assert [u for u, _ in mine] == [u for u, _ in reference]
         scale: dict = {}
         for unit, value in reference:
@@ -84,14 +94,49 @@ def assert_agree(ours, theirs, bound=AGREEMENT):
                                atol=bound * np.abs(history).max())
 
 
+def numpy_run(batch, midspan):
+    """The NumPy backend's results of ``batch`` and the |acceleration| field its maxima were
+    sought in: |Σ_j Φ_j q̈_j| at every step and node, (S + 1, B, N − 1), with the grid's
+    times (S + 1, B)."""
+    kept = {}
+    responses = batched_module._Recorder.responses
+
+    def keep(recorder, bounds, t, live):
+        kept["field"] = np.abs(recorder.acceleration @ recorder.deck.shapes)
+        kept["t"] = t
+        return responses(recorder, bounds, t, live)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(batched_module._Recorder, "responses", keep)
+        results = simulate_batch(batch, midspan=midspan)
+    return results, kept["field"], kept["t"]
+
+
+def assert_acceleration_ties(batch, ours, theirs, field, t, bound):
+    """Where and when the largest |acceleration| is: the NumPy run's, or a tie within
+    ``bound`` of it in the NumPy run's own field. Two nodes or steps can hold the largest
+    value to the last bit (a load midway between two nodes, say), and then each backend's
+    order of summation picks either."""
+    for b, (case, a, r) in enumerate(zip(batch, ours, theirs, strict=True)):
+        if (a.max_acceleration_x, a.t_max_acceleration_s) == (r.max_acceleration_x,
+                                                               r.t_max_acceleration_s):
+            continue
+        step = int(np.argmin(np.abs(t[:, b] - a.t_max_acceleration_s)))
+        node = round(a.max_acceleration_x * case.beam.elements) - case.beam.layout.first
+        assert t[step, b] == a.t_max_acceleration_s
+        assert field[step, b, node] >= r.max_acceleration_m_s2 * (1 - bound)
+
+
 @settings(max_examples=examples(10), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(batches())
 def test_compiled_step_equals_the_numpy_step(batch):
     """With the mid-span histories (a watched node: the NumPy bounds) and without (on the
     simple span the compiled bounds)."""
     for midspan in (True, False):
-        assert_agree(simulate_batch(batch, backend="numba", midspan=midspan),
-                     simulate_batch(batch, midspan=midspan), agreement(batch))
+        ours = simulate_batch(batch, backend="numba", midspan=midspan)
+        theirs, field, t = numpy_run(batch, midspan)
+        assert_agree(ours, theirs, agreement(batch), leave_out=WHERE_ACCELERATION)
+        assert_acceleration_ties(batch, ours, theirs, field, t, agreement(batch))
 
 
 @settings(max_examples=examples(4), deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, fields, replace
 from functools import partial
 
@@ -1009,9 +1010,10 @@ class _Recorder:
                                              deck.x, deck.span, deck.local, starts, stops)
         return deck.span_maxima(deck.moment_field(coordinates, i, wl, wr, forces))
 
-    def peaks(self) -> list[Peaks]:
+    def peaks(self) -> Iterator[Peaks]:
         """Maxima over nodes and steps, per scenario, with the records, the spans' sagging and
-        the supports' reactions and hogging (``SpanEffect``, ``SupportEffect``)."""
+        the supports' reactions and hogging (``SpanEffect``, ``SupportEffect``); scenario by
+        scenario, so that only one scenario's copy of its tyre-force record is held at once."""
         st, deck, beam, t = self.st, self.deck, self.beam, self.st.times.T  # (S + 1, B)
         live = np.arange(len(t))[:, None] <= st.steps
         upper, mid, extremes, when, bounds = self._sweep(live)
@@ -1019,7 +1021,6 @@ class _Recorder:
         more = self.responses(bounds, t, live)
         high, low = extremes
         nodes = self.watch[len(self.watch) - len(self.supports):]
-        out = []
         for b in range(len(best)):
             n = int(st.steps[b]) + 1
             midspan = {} if self.mid is None else {
@@ -1042,17 +1043,16 @@ class _Recorder:
             value, t_value, node_value = _deck_maximum(
                 np.r_[best[b], high[b, :, 0]], np.r_[t_max[b], t[when[0, b], b]],
                 np.r_[node[b], nodes])
-            out.append(Peaks(value, node_value, t_value,
-                             float(np.r_[static[b], high[b, :, 1]].max()),
-                             float(np.r_[single[b], high[b, :, -1]].max()),
-                             t[:n, b], self.iterations[:n, b], midspan,
-                             float(more["deflection"][b]), float(more["static_deflection"][b]),
-                             float(more["acceleration"][b]), int(more["acceleration_node"][b]),
-                             float(more["t_acceleration"][b]), tuple(more["shear"][b]),
-                             tuple(more["static_reaction"][b]),
-                             np.ascontiguousarray(self.forces[:n, b]), spans,
-                             supports))
-        return out
+            yield Peaks(value, node_value, t_value,
+                        float(np.r_[static[b], high[b, :, 1]].max()),
+                        float(np.r_[single[b], high[b, :, -1]].max()),
+                        t[:n, b], self.iterations[:n, b], midspan,
+                        float(more["deflection"][b]), float(more["static_deflection"][b]),
+                        float(more["acceleration"][b]), int(more["acceleration_node"][b]),
+                        float(more["t_acceleration"][b]), tuple(more["shear"][b]),
+                        tuple(more["static_reaction"][b]),
+                        np.ascontiguousarray(self.forces[:n, b]), spans,
+                        supports)
 
 
 def _track_reactions(out: dict, live: np.ndarray, dynamic: np.ndarray, static: np.ndarray

@@ -264,14 +264,18 @@ class _Roads:
         self.groups = [(road, np.array(b)) for road, b in groups.items()]
         #: every profile level everywhere (r = r' = 0)
         self.level = all(_level(road) for road, _ in self.groups)
+        #: what the compiled step reads the roads from (``batched_step_kernel.Motion``)
+        self.sines = self._sines(len(systems))
 
-    def sines(self) -> np.ndarray | None:
+    def _sines(self, B: int) -> np.ndarray | None:
         """Where every profile is a sine (``road.Sine``) or level, per scenario (B, 4) its
-        amplitude and wavelength (m) and the x (m) from and to which it lies (a level one
-        nowhere); else None."""
+        amplitude and wavelength (m) and the x (m) from and to which it lies, (0, 4) where every
+        one is level; else None."""
+        if self.level:
+            return np.zeros((0, 4))
         if not all(isinstance(road, Sine) or _level(road) for road, _ in self.groups):
             return None
-        out = np.tile([0.0, 1.0, math.inf, -math.inf], (sum(len(b) for _, b in self.groups), 1))
+        out = np.tile([0.0, 1.0, math.inf, -math.inf], (B, 1))  # a level one lies nowhere
         for road, b in self.groups:
             if not _level(road):
                 out[b] = (road.amplitude_m, road.wavelength_m, *road.extent_m)
@@ -471,7 +475,7 @@ def _simulate_batch(cases: list[Case], midspan: bool, progress, backend: str
             both_x = batched_deck_kernel.positions(
                 both_t.ravel(), np.tile(np.arange(len(alive)), 2 * n), *cur.travel()
             ).reshape(2 * n, len(alive), -1)
-            sines = np.zeros((0, 4)) if roads.level else roads.sines()
+            sines = roads.sines
             if sines is not None:  # level or sines: the kernel reads them at the axles
                 road = np.zeros((4, 0, *cur.P0.shape))
             else:

@@ -174,7 +174,7 @@ def test_sine_roads_read_in_the_compiled_step_are_numpys(model, params, scheme):
                       "params": params}],
         "solver": {"scheme": scheme, "steps_per_crossing": 300}})
         for road in roads for speed, direction in ((20.0, "right"), (13.0, "left"))]
-    assert batched_module._Roads(batch).sines() is not None  # the kernel reads them
+    assert len(batched_module._Roads(batch).sines) == len(batch)  # the kernel reads them
     assert_agree(simulate_batch(batch, backend="numba"), simulate_batch(batch), agreement(batch))
 
 

@@ -9,11 +9,12 @@ Two batches: the study's (the largest chunk of congestion runs on the 25 m bridg
 timed in a fresh subprocess (CPU time of ``simulate_batch`` after a warm-up run of one
 scenario; without mid-span histories for the study's, as its chunks run), this checkout and
 ``--old`` (a source checkout, e.g. ``git worktree add /tmp/old main``) alternately, and the
-table gives the best of ``--repeats`` per scenario-step, the default case's whole time and the
-ratio old/new. Where Numba is installed, this checkout's batches also run with the compiled
-step (``backend`` "numba", its compilation cached by a first run), and a second table gives
-its cost against the NumPy step's, in the same rounds; where ``--old`` has the compiled step
-too, a third table gives the old compiled step's cost against this one's.
+table gives the best of ``--repeats`` per scenario-step, the default case's whole time, the
+ratio old/new of the bests and the median of the rounds' own ratios ("paired", ``paired``).
+Where Numba is installed, this checkout's batches also run with the compiled step
+(``backend`` "numba", its compilation cached by a first run), and a second table gives its
+cost against the NumPy step's, in the same rounds; where ``--old`` has the compiled step too,
+a third table gives the old compiled step's cost against this one's.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -74,6 +76,14 @@ def per_step_us(m: dict) -> float:
     return m["seconds"] / m["scenario_steps"] * 1e6
 
 
+def paired(measured: dict, which: str, first: str, second: str) -> float:
+    """The median over the rounds of ``first``'s time over ``second``'s on batch ``which``,
+    the two measured one after the other in each round: the VM's drift between rounds, often
+    tens of per cent, cancels, which the ratio of the two bests does not do."""
+    return statistics.median(a["seconds"] / b["seconds"] for a, b in zip(
+        measured[(which, first)], measured[(which, second)], strict=True))
+
+
 def run(checkout: Path, which: str, backend: str = "numpy") -> dict:
     """``measure`` in a subprocess on ``checkout``'s sources."""
     env = {**os.environ, "PYTHONPATH": str(checkout)}
@@ -103,16 +113,14 @@ def main() -> None:
         if args.old and (args.old / "runtime" / "batched_step_kernel.py").exists():
             runs.append(("old compiled", args.old.resolve(), "numba"))
             run(args.old.resolve(), "default", "numba")
-    best: dict = {}
+    measured: dict = {}
     for _ in range(args.repeats):
         for which in BATCHES:
             for name, tree, backend in runs:  # alternately: all see the same machine
-                m = run(tree, which, backend)
-                key = (which, name)
-                if key not in best or m["seconds"] < best[key]["seconds"]:
-                    best[key] = m
+                measured.setdefault((which, name), []).append(run(tree, which, backend))
+    best = {key: min(ms, key=lambda m: m["seconds"]) for key, ms in measured.items()}
     print(f"{'batch':>8} {'B':>4} {'scenario-steps':>15} {'old (µs)':>9} {'new (µs)':>9} "
-          f"{'old (s)':>8} {'new (s)':>8} {'old/new':>8}")
+          f"{'old (s)':>8} {'new (s)':>8} {'old/new':>8} {'paired':>7}")
     for which in BATCHES:
         new = best[(which, "new")]
         old = best.get((which, "old"))
@@ -124,26 +132,30 @@ def main() -> None:
         def whole(m):
             return f"{m['seconds']:>8.3f}" if m else f"{'':>8}"
 
-        ratio = f"{old['seconds'] / new['seconds']:>8.2f}" if old else ""
+        ratio = (f"{old['seconds'] / new['seconds']:>8.2f} "
+                 f"{paired(measured, which, 'old', 'new'):>7.2f}" if old else "")
         print(f"{which:>8} {new['B']:>4} {steps:>15} {per_step(old)} {per_step(new)} "
               f"{whole(old)} {whole(new)} {ratio}")
     if ("study", "compiled") not in best:
         print("\nNumba is not installed: no compiled step to compare (pip install .[fast])")
         return
     print(f"\n{'batch':>8} {'NumPy (µs)':>11} {'Numba (µs)':>11} {'NumPy (s)':>10} "
-          f"{'Numba (s)':>10} {'NumPy/Numba':>12}")
+          f"{'Numba (s)':>10} {'NumPy/Numba':>12} {'paired':>7}")
     for which in BATCHES:
         numpy_, numba_ = best[(which, "new")], best[(which, "compiled")]
         print(f"{which:>8} {per_step_us(numpy_):>11.2f} {per_step_us(numba_):>11.2f} "
               f"{numpy_['seconds']:>10.3f} {numba_['seconds']:>10.3f} "
-              f"{numpy_['seconds'] / numba_['seconds']:>12.2f}")
+              f"{numpy_['seconds'] / numba_['seconds']:>12.2f} "
+              f"{paired(measured, which, 'new', 'compiled'):>7.2f}")
     if ("study", "old compiled") not in best:
         return
-    print(f"\n{'batch':>8} {'old Numba (µs)':>15} {'new Numba (µs)':>15} {'old/new':>8}")
+    print(f"\n{'batch':>8} {'old Numba (µs)':>15} {'new Numba (µs)':>15} {'old/new':>8} "
+          f"{'paired':>7}")
     for which in BATCHES:
         old, new = best[(which, "old compiled")], best[(which, "compiled")]
         print(f"{which:>8} {per_step_us(old):>15.2f} {per_step_us(new):>15.2f} "
-              f"{old['seconds'] / new['seconds']:>8.2f}")
+              f"{old['seconds'] / new['seconds']:>8.2f} "
+              f"{paired(measured, which, 'old compiled', 'compiled'):>7.2f}")
 
 
 if __name__ == "__main__":

@@ -139,23 +139,23 @@ def main() -> None:
     if ("study", "compiled") not in best:
         print("\nNumba is not installed: no compiled step to compare (pip install .[fast])")
         return
-    print(f"\n{'batch':>8} {'NumPy (µs)':>11} {'Numba (µs)':>11} {'NumPy (s)':>10} "
-          f"{'Numba (s)':>10} {'NumPy/Numba':>12} {'paired':>7}")
+    compare(measured, best, ("new", "compiled"), ("NumPy", "Numba"))
+    if ("study", "old compiled") in best:
+        compare(measured, best, ("old compiled", "compiled"), ("old Numba", "new Numba"))
+
+
+def compare(measured: dict, best: dict, runs: tuple[str, str], heads: tuple[str, str]) -> None:
+    """A table of the first of ``runs`` against the second (their columns headed ``heads``),
+    per batch: each one's best per scenario-step and whole, the ratio of the bests and the
+    ``paired`` ratio."""
+    (first, second), (a, b) = runs, heads
+    print(f"\n{'batch':>8} {a + ' (µs)':>15} {b + ' (µs)':>15} {a + ' (s)':>14} "
+          f"{b + ' (s)':>14} {a + '/' + b:>20} {'paired':>7}")
     for which in BATCHES:
-        numpy_, numba_ = best[(which, "new")], best[(which, "compiled")]
-        print(f"{which:>8} {per_step_us(numpy_):>11.2f} {per_step_us(numba_):>11.2f} "
-              f"{numpy_['seconds']:>10.3f} {numba_['seconds']:>10.3f} "
-              f"{numpy_['seconds'] / numba_['seconds']:>12.2f} "
-              f"{paired(measured, which, 'new', 'compiled'):>7.2f}")
-    if ("study", "old compiled") not in best:
-        return
-    print(f"\n{'batch':>8} {'old Numba (µs)':>15} {'new Numba (µs)':>15} {'old/new':>8} "
-          f"{'paired':>7}")
-    for which in BATCHES:
-        old, new = best[(which, "old compiled")], best[(which, "compiled")]
-        print(f"{which:>8} {per_step_us(old):>15.2f} {per_step_us(new):>15.2f} "
-              f"{old['seconds'] / new['seconds']:>8.2f} "
-              f"{paired(measured, which, 'old compiled', 'compiled'):>7.2f}")
+        x, y = best[(which, first)], best[(which, second)]
+        print(f"{which:>8} {per_step_us(x):>15.2f} {per_step_us(y):>15.2f} "
+              f"{x['seconds']:>14.3f} {y['seconds']:>14.3f} {x['seconds'] / y['seconds']:>20.2f} "
+              f"{paired(measured, which, first, second):>7.2f}")
 
 
 if __name__ == "__main__":
